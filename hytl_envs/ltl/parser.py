@@ -1,0 +1,210 @@
+"""The infix syntax of sc-LTL formulas.
+
+Grammar (tightest binding first: unary, ``U``, ``&``, ``|``; ``U`` is right-associative)::
+
+    or     := and ('|' and)*
+    and    := until ('&' until)*
+    until  := unary ('U' until)?
+    unary  := ('!' | 'X' | 'F' | 'G') unary | atom
+    atom   := 'true' | 'false' | proposition | '(' or ')'
+
+Propositions match ``[a-z][a-z0-9_]*``. Every error is a ``ValueError`` that names the
+position (a 0-based character offset) and the token at fault.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from hytl_envs.ltl.formula import (
+    FALSE,
+    MAX_DEPTH,
+    PROPOSITION_PATTERN,
+    TRUE,
+    Always,
+    And,
+    Eventually,
+    Formula,
+    Next,
+    Not,
+    Or,
+    Prop,
+    Until,
+    check_co_safe,
+    to_nnf,
+)
+
+_UNARY = {"!": Not, "X": Next, "F": Eventually, "G": Always}
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_PUNCTUATION = frozenset("()!&|")
+_SPACE = frozenset(" \t\r\n")
+_OPERATOR_WORDS = frozenset({"X", "F", "G", "U"})
+
+
+@dataclass(frozen=True)
+class _Token:
+    kind: str  # "op", "prop", "const", "(", ")", "end"
+    text: str
+    position: int
+
+    def describe(self) -> str:
+        if self.kind == "end":
+            return "end of input"
+        if self.kind == "prop":
+            return f"proposition '{self.text}'"
+        return f"'{self.text}'"
+
+
+def _tokenize(text: str) -> list[_Token]:
+    tokens: list[_Token] = []
+    position = 0
+    while position < len(text):
+        char = text[position]
+        if char in _SPACE:
+            position += 1
+            continue
+        if char in _PUNCTUATION:
+            kind = char if char in "()" else "op"
+            tokens.append(_Token(kind, char, position))
+            position += 1
+            continue
+        match = _WORD.match(text, position)
+        if match is None:
+            raise ValueError(
+                f"unexpected character {char!r} at position {position} in {text!r}; "
+                "operators are ! X F G U & | and parentheses"
+            )
+        word = match.group()
+        if word in _OPERATOR_WORDS:
+            tokens.append(_Token("op", word, position))
+        elif word in ("true", "false"):
+            tokens.append(_Token("const", word, position))
+        elif PROPOSITION_PATTERN.fullmatch(word):
+            tokens.append(_Token("prop", word, position))
+        elif word and set(word) <= _OPERATOR_WORDS:
+            raise ValueError(
+                f"unknown token {word!r} at position {position} in {text!r}: separate operators "
+                f"with spaces (e.g. '{' '.join(word)} ...')"
+            )
+        else:
+            raise ValueError(
+                f"invalid proposition {word!r} at position {position} in {text!r}: propositions match "
+                "[a-z][a-z0-9_]* (lower case), operators are ! X F G U & |"
+            )
+        position = match.end()
+    tokens.append(_Token("end", "", len(text)))
+    return tokens
+
+
+class _Parser:
+    def __init__(self, text: str) -> None:
+        self.text = text
+        self.tokens = _tokenize(text)
+        self.index = 0
+        self.depth = 0
+
+    @property
+    def current(self) -> _Token:
+        return self.tokens[self.index]
+
+    def advance(self) -> _Token:
+        token = self.tokens[self.index]
+        self.index += 1
+        return token
+
+    def error(self, expected: str) -> ValueError:
+        token = self.current
+        return ValueError(
+            f"expected {expected} at position {token.position}, found {token.describe()} in {self.text!r}"
+        )
+
+    def descend(self) -> None:
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            raise ValueError(
+                f"formula nests deeper than {MAX_DEPTH} levels at position {self.current.position} "
+                f"in {self.text[:40]!r}..."
+            )
+
+    def parse(self) -> Formula:
+        formula = self.parse_or()
+        if self.current.kind != "end":
+            raise self.error("an operator (& | U) or the end of the formula")
+        return formula
+
+    def parse_or(self) -> Formula:
+        operands = [self.parse_and()]
+        while self.current.kind == "op" and self.current.text == "|":
+            self.advance()
+            operands.append(self.parse_and())
+        return operands[0] if len(operands) == 1 else Or(*operands)
+
+    def parse_and(self) -> Formula:
+        operands = [self.parse_until()]
+        while self.current.kind == "op" and self.current.text == "&":
+            self.advance()
+            operands.append(self.parse_until())
+        return operands[0] if len(operands) == 1 else And(*operands)
+
+    def parse_until(self) -> Formula:
+        left = self.parse_unary()
+        if self.current.kind == "op" and self.current.text == "U":
+            self.advance()
+            self.descend()
+            right = self.parse_until()
+            self.depth -= 1
+            return Until(left, right)
+        return left
+
+    def parse_unary(self) -> Formula:
+        token = self.current
+        if token.kind == "op" and token.text in _UNARY:
+            self.advance()
+            self.descend()
+            operand = self.parse_unary()
+            self.depth -= 1
+            return _UNARY[token.text](operand)
+        return self.parse_atom()
+
+    def parse_atom(self) -> Formula:
+        token = self.current
+        if token.kind == "prop":
+            self.advance()
+            return Prop(token.text)
+        if token.kind == "const":
+            self.advance()
+            return TRUE if token.text == "true" else FALSE
+        if token.kind == "(":
+            self.advance()
+            self.descend()
+            formula = self.parse_or()
+            self.depth -= 1
+            if self.current.kind != ")":
+                raise self.error(f"')' to close the '(' at position {token.position}")
+            self.advance()
+            return formula
+        raise self.error("a proposition, 'true', 'false', a unary operator (! X F G) or '('")
+
+
+def parse(text: str, co_safe: bool = True) -> Formula:
+    """Parse an infix sc-LTL formula such as ``"F(cube_grasped & F cube_lifted)"``.
+
+    Negations are first pushed down to the propositions where that stays co-safe
+    (``!(a | b)`` becomes ``!a & !b``).
+
+    :param text: the formula (see the module docstring for the grammar).
+    :param co_safe: refuse formulas outside the co-safe fragment (``G``, or ``!`` above
+        ``F``/``U``/``G``); pass ``False`` to parse any LTL formula of this syntax.
+    :return: the formula; ``parse(str(f)) == f``.
+    :raises ValueError: for a non-string, an empty string, a malformed formula (naming the
+        position and token at fault), or a non-co-safe one (naming the offending subformula).
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"parse expects the formula as a str, got {type(text).__name__}: {text!r}")
+    if not text.strip():
+        raise ValueError("empty formula: expected e.g. 'F(a & F b)'")
+    formula = _Parser(text).parse()
+    if co_safe:
+        formula = check_co_safe(to_nnf(formula))
+    return formula

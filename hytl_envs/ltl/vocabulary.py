@@ -1,0 +1,161 @@
+"""Fixed token vocabularies: formulas as padded arrays of integer ids, in prefix order."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from hytl_envs.ltl.formula import (
+    AND,
+    EVENTUALLY,
+    FALSE,
+    FALSE_OP,
+    NEXT,
+    NOT,
+    OR,
+    PROP_OP,
+    TRUE,
+    TRUE_OP,
+    UNTIL,
+    Formula,
+    Prop,
+    build,
+)
+
+PAD = 0
+
+#: Operator tokens of the co-safe fragment, in id order (ids 1…6), then the constants (7, 8).
+OPERATOR_TOKENS: tuple[str, ...] = (NOT, NEXT, EVENTUALLY, UNTIL, AND, OR)
+CONSTANT_TOKENS: tuple[str, ...] = (TRUE_OP, FALSE_OP)
+_ARITY = {NOT: 1, NEXT: 1, EVENTUALLY: 1, UNTIL: 2, AND: 2, OR: 2}
+
+
+class Vocabulary:
+    """A fixed mapping between formula tokens and integer ids.
+
+    Ids are stable across runs and saved models: ``0`` is padding, ``1…6`` the operators
+    ``not next eventually until and or``, ``7``/``8`` the constants ``True``/``False``, then the
+    propositions in the order given. A proposition is one token however long its name
+    (``reach_grasp`` is never split).
+
+    :param propositions: the task's proposition names, in a fixed order.
+    :raises ValueError: on an invalid or repeated name.
+    """
+
+    def __init__(self, propositions: Sequence[str]) -> None:
+        if isinstance(propositions, str):
+            raise ValueError(f"propositions must be a sequence of names, got the string {propositions!r}")
+        names = tuple(propositions)
+        for name in names:
+            Prop(name)  # validates the name
+        if len(set(names)) != len(names):
+            repeated = sorted({name for name in names if names.count(name) > 1})
+            raise ValueError(f"repeated proposition(s) {repeated} in the vocabulary")
+        self.propositions: tuple[str, ...] = names
+        #: Token text of every id (``"<pad>"`` for 0), e.g. for heatmap labels.
+        self.tokens: tuple[str, ...] = ("<pad>", *OPERATOR_TOKENS, *CONSTANT_TOKENS, *names)
+        self._operator_ids = {op: index + 1 for index, op in enumerate(OPERATOR_TOKENS)}
+        self._constant_ids = {TRUE_OP: 7, FALSE_OP: 8}
+        self._proposition_ids = {name: index + 9 for index, name in enumerate(names)}
+        self._arity = np.zeros(len(self.tokens), dtype=np.int64)
+        for op, index in self._operator_ids.items():
+            self._arity[index] = _ARITY[op]
+
+    def __len__(self) -> int:
+        """Number of ids, padding included (an embedding table needs this many rows)."""
+        return len(self.tokens)
+
+    def __repr__(self) -> str:
+        return f"Vocabulary({list(self.propositions)!r})"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Vocabulary) and other.propositions == self.propositions
+
+    def __hash__(self) -> int:
+        return hash(self.propositions)
+
+    @property
+    def arities(self) -> np.ndarray:
+        """Number of operands of every id (0 for padding, constants and propositions)."""
+        return self._arity.copy()
+
+    def token_id(self, token: str) -> int:
+        """The id of an operator name, ``'True'``/``'False'`` or a proposition name."""
+        for table in (self._operator_ids, self._constant_ids, self._proposition_ids):
+            if token in table:
+                return table[token]
+        raise ValueError(f"unknown token {token!r}; known tokens: {', '.join(self.tokens[1:])}")
+
+    def tokenize(self, formula: Formula) -> list[int]:
+        """The ids of ``formula`` in prefix order (n-ary ``&``/``|`` as right-nested binary)."""
+        unknown = sorted(formula.propositions - self._proposition_ids.keys())
+        if unknown:
+            raise ValueError(
+                f"proposition(s) {unknown} of '{formula}' are not in the vocabulary; "
+                f"known propositions: {', '.join(self.propositions)}"
+            )
+        ids: list[int] = []
+        for node in formula.walk():
+            if node.op == PROP_OP:
+                ids.append(self._proposition_ids[node.name])  # type: ignore[index]
+            elif node.op in self._constant_ids:
+                ids.append(self._constant_ids[node.op])
+            elif node.op in (AND, OR):
+                ids.extend([self._operator_ids[node.op]] * (len(node.args) - 1))
+            elif node.op in self._operator_ids:
+                ids.append(self._operator_ids[node.op])
+            else:
+                raise ValueError(f"'{node}' has no token: only co-safe formulas can be encoded")
+        return ids
+
+    def encode(self, formula: Formula, max_len: int, dtype: np.typing.DTypeLike = np.int16) -> np.ndarray:
+        """``formula`` as a padded id array of length ``max_len``.
+
+        :raises ValueError: if the formula has more than ``max_len`` tokens or a proposition
+            outside the vocabulary (naming it).
+        """
+        ids = self.tokenize(formula)
+        if len(ids) > max_len:
+            raise ValueError(f"formula '{formula}' has {len(ids)} tokens, more than max_len={max_len}")
+        encoded = np.zeros(max_len, dtype=dtype)
+        encoded[: len(ids)] = ids
+        return encoded
+
+    def decode(self, ids: Sequence[int] | np.ndarray) -> Formula:
+        """The formula of a (padded) id sequence; the inverse of :meth:`encode`.
+
+        :raises ValueError: on an unknown id, a truncated sequence, or tokens after the formula.
+        """
+        values = [int(value) for value in np.asarray(ids).reshape(-1)]
+        length = len(values)
+        while length and values[length - 1] == PAD:
+            length -= 1
+        if length == 0:
+            raise ValueError("cannot decode an empty (all-padding) token sequence")
+        # Build bottom-up from the right: a prefix expression read backwards is postfix.
+        stack: list[Formula] = []
+        ops_by_id = {index: op for op, index in self._operator_ids.items()}
+        props_by_id = {index: name for name, index in self._proposition_ids.items()}
+        for position in range(length - 1, -1, -1):
+            token = values[position]
+            if token in ops_by_id:
+                op = ops_by_id[token]
+                arity = _ARITY[op]
+                if len(stack) < arity:
+                    raise ValueError(f"operator '{op}' at position {position} is missing operands")
+                operands = [stack.pop() for _ in range(arity)]
+                stack.append(build(op, *operands))
+            elif token == 7:
+                stack.append(TRUE)
+            elif token == 8:
+                stack.append(FALSE)
+            elif token in props_by_id:
+                stack.append(Prop(props_by_id[token]))
+            else:
+                raise ValueError(
+                    f"unknown token id {token} at position {position}; ids are 1…{len(self) - 1}"
+                )
+        if len(stack) != 1:
+            raise ValueError(f"token sequence holds {len(stack)} formulas, not one: {values[:length]}")
+        return stack[0]

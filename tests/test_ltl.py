@@ -1,0 +1,350 @@
+"""The sc-LTL core: test vectors of ltl.md, properties against a direct evaluator, fuzzing."""
+
+from __future__ import annotations
+
+import itertools
+import pickle
+import re
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from hytl_envs.ltl import (
+    FALSE,
+    MAX_DEPTH,
+    TRUE,
+    And,
+    Eventually,
+    Formula,
+    Next,
+    Not,
+    Or,
+    Prop,
+    Until,
+    Vocabulary,
+    parse,
+    progress,
+    simplify,
+)
+
+
+def progress_trace(formula: Formula, trace: list[set[str]]) -> list[Formula]:
+    states = []
+    for labels in trace:
+        formula = progress(formula, labels)
+        states.append(formula)
+    return states
+
+
+# -- ltl.md test vectors, written out -------------------------------------------------------------
+PHI_AB = "F(a & F b)"
+PHI_ABC = "F(a & F(b & F c))"
+PHI_UNTIL = "!a U (b & (!c U d))"
+VECTORS = [
+    (PHI_AB, [set(), {"a"}, set(), {"b"}], [PHI_AB, "F b", "F b", "true"]),
+    (PHI_AB, [{"a", "b"}], ["true"]),
+    (PHI_AB, [{"b"}], [PHI_AB]),
+    (PHI_ABC, [{"a"}, {"b"}, {"c"}], ["F(b & F c)", "F c", "true"]),
+    (PHI_ABC, [{"b"}, {"a"}, {"c"}], [PHI_ABC, "F(b & F c)", "F(b & F c)"]),
+    ("F a & F b", [{"b"}, {"a"}], ["F a", "true"]),
+    (PHI_ABC, [{"a"}, {"a", "b"}, {"a", "b", "c"}], ["F(b & F c)", "F c", "true"]),
+    (PHI_UNTIL, [set(), {"b"}, {"c"}], [PHI_UNTIL, f"(!c U d) | ({PHI_UNTIL})", PHI_UNTIL]),
+    (PHI_UNTIL, [{"a"}], ["false"]),
+    ("X a", [set(), {"a"}], ["a", "true"]),
+    ("F grasp", [{"reach_grasp"}], ["F grasp"]),
+]
+
+
+@pytest.mark.parametrize(("formula", "trace", "expected"), VECTORS)
+def test_ltl_md_vectors(formula: str, trace: list[set[str]], expected: list[str]) -> None:
+    assert progress_trace(parse(formula), trace) == [parse(text) for text in expected]
+
+
+def test_vectors_print_canonically() -> None:
+    assert str(progress(parse(PHI_AB), {"a"})) == "F b"
+    assert str(progress(parse(PHI_ABC), {"a"})) == "F(b & F c)"
+    assert str(parse(PHI_UNTIL)) == PHI_UNTIL
+    assert str(progress(parse(PHI_UNTIL), {"b"})) == f"(!c U d) | ({PHI_UNTIL})"
+
+
+def test_default_task_formulas_progress() -> None:
+    nut = parse("F(nut_reached & F(nut_grasped & F nut_on_peg))")
+    assert progress_trace(nut, [{"nut_reached"}, {"nut_grasped"}, {"nut_on_peg"}])[-1] == TRUE
+    cleanup = parse("F jello_pushed & F spam_in_bin")
+    assert progress(cleanup, {"spam_in_bin"}) == parse("F jello_pushed")
+    assert progress_trace(cleanup, [{"spam_in_bin"}, {"jello_pushed"}])[-1] == TRUE
+    assert progress(cleanup, {"spam_in_bin", "jello_pushed"}) == TRUE
+
+
+def test_labels_are_matched_exactly() -> None:
+    formula = parse("F(peg_grasped & F peg_inserted)")
+    assert progress(formula, {"peg_grasped_twice", "grasped"}) == formula
+    with pytest.raises(ValueError, match="set of proposition names"):
+        progress(formula, "peg_grasped")
+
+
+# -- simplification rules -------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "simplified"),
+    [
+        ("true & a", "a"),
+        ("false & a", "false"),
+        ("true | a", "true"),
+        ("false | a", "a"),
+        ("a U true", "true"),
+        ("a U false", "false"),
+        ("true U a", "F a"),
+        ("F true", "true"),
+        ("F false", "false"),
+        ("X true", "true"),
+        ("X false", "false"),
+        ("a & a", "a"),
+        ("a | a", "a"),
+        ("a & (b & c)", "a & b & c"),
+        ("F F a", "F a"),
+        ("a | F a", "F a"),
+        ("F b | F(a & F b)", "F b"),
+        ("b | a U b", "a U b"),
+        ("a & !a", "false"),
+    ],
+)
+def test_simplification_rules(text: str, simplified: str) -> None:
+    assert simplify(parse(text)) == parse(simplified)
+
+
+def test_operand_order_is_canonical() -> None:
+    assert parse("b & a") == parse("a & b")
+    assert str(parse("F b & a")) == "a & F b"
+    assert hash(parse("c | b | a")) == hash(parse("a | (b | c)"))
+
+
+# -- formulas as values ----------------------------------------------------------------------------------
+def test_formulas_are_immutable_hashable_values() -> None:
+    formula = parse(PHI_AB)
+    with pytest.raises(AttributeError):
+        formula.op = "or"  # type: ignore[misc]
+    assert {formula: 1}[parse(PHI_AB)] == 1
+    assert formula != parse("F(b & F a)")
+    assert formula.propositions == frozenset({"a", "b"})
+    assert TRUE.propositions == frozenset()
+    assert pickle.loads(pickle.dumps(formula)) == formula
+
+
+def test_tuple_form() -> None:
+    expected = ("eventually", ("and", "a", ("eventually", "b")))
+    assert parse(PHI_AB).to_tuple() == expected
+    assert Formula.from_tuple(expected) == parse(PHI_AB)
+    assert Formula.from_tuple("True") == TRUE
+    assert Formula.from_tuple("False") == FALSE
+    assert Formula.from_tuple(("until", ("not", "a"), "b")) == parse("!a U b")
+    with pytest.raises(ValueError, match="unknown operator 'implies'"):
+        Formula.from_tuple(("implies", "a", "b"))
+    with pytest.raises(ValueError, match="takes 1 operand"):
+        Formula.from_tuple(("eventually", "a", "b"))
+    with pytest.raises(ValueError, match="not co-safe"):
+        Formula.from_tuple(("always", "a"))
+
+
+# -- co-safety and errors ----------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "offending"),
+    [("G a", "'G a'"), ("F(a & G b)", "'G b'"), ("!F a", "'!F a'"), ("!(a U b)", "'!(a U b)'")],
+)
+def test_non_co_safe_formulas_are_refused(text: str, offending: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(f"{offending} is not co-safe")):
+        parse(text)
+
+
+def test_negation_is_pushed_to_propositions() -> None:
+    assert parse("!(a | X b)") == parse("!a & X !b")
+    assert parse("!!a") == parse("a")
+    assert parse("!true") == FALSE
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("F (a &", "position 6"),
+        ("a b", "position 2, found proposition 'b'"),
+        ("F(A)", "invalid proposition 'A' at position 2"),
+        ("a -> b", "unexpected character '-' at position 2"),
+        ("a % b", "unexpected character '%' at position 2"),
+        ("", "empty formula"),
+        ("   ", "empty formula"),
+        ("(a", "')' to close the '(' at position 0"),
+        ("a)", "position 1, found ')'"),
+        ("XF a", "unknown token 'XF' at position 0"),
+        ("& a", "position 0, found '&'"),
+    ],
+)
+def test_malformed_input_names_the_position(text: str, fragment: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(fragment)):
+        parse(text)
+
+
+@pytest.mark.parametrize("value", [None, 3, b"F a", ["F", "a"]])
+def test_non_strings_are_refused(value: object) -> None:
+    with pytest.raises(ValueError, match="expects the formula as a str"):
+        parse(value)  # type: ignore[arg-type]
+
+
+def test_deep_nesting_is_a_value_error() -> None:
+    for text in ["(" * 5000 + "a" + ")" * 5000, "F " * 5000 + "a", " U ".join(["a"] * 5000)]:
+        with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH}"):
+            parse(text)
+    deep = "a"
+    for _ in range(5000):
+        deep = ("eventually", deep)
+    with pytest.raises(ValueError, match="deeper"):
+        Formula.from_tuple(deep)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.text(alphabet="abXFGU!&|() _A1-tT\n", max_size=40) | st.text(max_size=30))
+def test_fuzzed_strings_raise_only_value_error(text: str) -> None:
+    try:
+        formula = parse(text)
+    except ValueError:
+        return
+    assert parse(str(formula)) == formula
+
+
+# -- vocabulary ----------------------------------------------------------------------------------------------
+def test_vocabulary_ids_are_fixed() -> None:
+    vocab = Vocabulary(["cube_grasped", "cube_lifted"])
+    assert len(vocab) == 11
+    assert vocab.tokens[:9] == ("<pad>", "not", "next", "eventually", "until", "and", "or", "True", "False")
+    formula = parse("F(cube_grasped & F cube_lifted)")
+    ids = vocab.encode(formula, max_len=8)
+    assert ids.dtype == np.int16
+    assert ids.tolist() == [3, 5, 9, 3, 10, 0, 0, 0]
+    assert vocab.decode(ids) == formula
+    assert vocab.encode(TRUE, 4).tolist() == [7, 0, 0, 0]
+    assert vocab.arities.tolist() == [0, 1, 1, 1, 2, 2, 2, 0, 0, 0, 0]
+
+
+def test_vocabulary_keeps_long_names_whole() -> None:
+    vocab = Vocabulary(["reach_grasp", "grasp"])
+    assert vocab.tokenize(parse("F reach_grasp")) == [3, 9]
+
+
+def test_vocabulary_errors_name_the_problem() -> None:
+    vocab = Vocabulary(["a", "b"])
+    with pytest.raises(ValueError, match=r"\['c'\].*known propositions: a, b"):
+        vocab.encode(parse("F(a & F c)"), 16)
+    with pytest.raises(ValueError, match="has 5 tokens, more than max_len=4"):
+        vocab.encode(parse("F(a & F b)"), 4)
+    with pytest.raises(ValueError, match="unknown token id 42"):
+        vocab.decode([3, 42])
+    with pytest.raises(ValueError, match="missing operands"):
+        vocab.decode([4, 9])
+    with pytest.raises(ValueError, match="not one"):
+        vocab.decode([9, 10])
+    with pytest.raises(ValueError, match="repeated"):
+        Vocabulary(["a", "a"])
+    with pytest.raises(ValueError, match="invalid proposition name"):
+        Vocabulary(["Cube"])
+
+
+# -- property-based tests against a direct evaluator -------------------------------------------------------
+PROPS = ("a", "b", "c")
+LABEL_SETS = [frozenset(s) for r in range(len(PROPS) + 1) for s in itertools.combinations(PROPS, r)]
+
+
+def holds(formula: Formula, trace: list[frozenset[str]], i: int = 0) -> bool:
+    """Strong finite-trace semantics: pending X/U/F obligations are unmet at the end."""
+    op = formula.op
+    n = len(trace)
+    if op == "True":
+        return True
+    if op == "False":
+        return False
+    if op == "prop":
+        return i < n and formula.name in trace[i]
+    if op == "not":
+        return i < n and formula.args[0].name not in trace[i]
+    if op == "and":
+        return all(holds(arg, trace, i) for arg in formula.args)
+    if op == "or":
+        return any(holds(arg, trace, i) for arg in formula.args)
+    if op == "next":
+        return i + 1 < n and holds(formula.args[0], trace, i + 1)
+    if op == "eventually":
+        return any(holds(formula.args[0], trace, j) for j in range(i, n))
+    if op == "until":
+        left, right = formula.args
+        return any(
+            holds(right, trace, j) and all(holds(left, trace, k) for k in range(i, j)) for j in range(i, n)
+        )
+    raise AssertionError(op)
+
+
+literals = st.sampled_from(PROPS).map(Prop) | st.sampled_from(PROPS).map(lambda name: Not(Prop(name)))
+co_safe_formulas = st.recursive(
+    literals,
+    lambda children: st.one_of(
+        children.map(Eventually),
+        children.map(Next),
+        st.tuples(children, children).map(lambda pair: Until(*pair)),
+        st.tuples(children, children).map(lambda pair: And(*pair)),
+        st.tuples(children, children).map(lambda pair: Or(*pair)),
+    ),
+    max_leaves=8,
+)
+traces = st.lists(st.sampled_from(LABEL_SETS), min_size=1, max_size=7)
+SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@SETTINGS
+@given(co_safe_formulas, traces)
+def test_progression_reaches_true_exactly_when_the_trace_satisfies(formula: Formula, trace) -> None:
+    progressed = progress_trace(formula, trace)
+    for length in range(1, len(trace) + 1):
+        assert (progressed[length - 1] == TRUE) == holds(formula, trace[:length]), (formula, trace[:length])
+
+
+@SETTINGS
+@given(co_safe_formulas, traces, st.lists(st.sampled_from(LABEL_SETS), max_size=6))
+def test_false_only_when_no_continuation_satisfies(formula: Formula, trace, random_tail) -> None:
+    progressed = progress_trace(formula, trace)
+    if FALSE not in progressed:
+        return
+    prefix = trace[: progressed.index(FALSE) + 1]
+    continuations = [
+        list(tail) for length in range(3) for tail in itertools.product(LABEL_SETS, repeat=length)
+    ]
+    for tail in [*continuations, random_tail]:
+        assert not holds(formula, prefix + tail), (formula, prefix, tail)
+
+
+@SETTINGS
+@given(co_safe_formulas, traces)
+def test_progression_preserves_semantics_step_by_step(formula: Formula, trace) -> None:
+    """σ₀σ₁… ⊨ φ iff σ₁σ₂… ⊨ prog(φ, σ₀)."""
+    assert holds(formula, trace) == holds(progress(formula, trace[0]), trace[1:])
+
+
+@SETTINGS
+@given(co_safe_formulas)
+def test_print_and_tuple_round_trips(formula: Formula) -> None:
+    assert parse(str(formula)) == formula
+    assert Formula.from_tuple(formula.to_tuple()) == formula
+    vocab = Vocabulary(PROPS)
+    assert vocab.decode(vocab.encode(formula, formula.size)) == formula
+
+
+@SETTINGS
+@given(
+    st.lists(st.sampled_from(PROPS), min_size=1, max_size=5),
+    st.lists(st.sampled_from(LABEL_SETS), max_size=40),
+)
+def test_sequence_formulas_never_grow(steps: list[str], trace) -> None:
+    formula: Formula = Eventually(Prop(steps[-1]))
+    for name in reversed(steps[:-1]):
+        formula = Eventually(And(Prop(name), formula))
+    size = formula.size
+    for labels in trace:
+        formula = progress(formula, labels)
+        assert formula.size <= size
