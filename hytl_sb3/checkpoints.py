@@ -1,0 +1,127 @@
+"""Atomic training checkpoints: model, replay buffer and counters, never half-written.
+
+Layout under a run folder::
+
+    RUN_DIR/checkpoints/step_000012000/model.zip
+                                      /replay_buffer.pkl
+                                      /state.json      (counters, schedules, format tag)
+    RUN_DIR/checkpoints/latest.json                    (name of the newest complete checkpoint)
+
+A checkpoint is written into a temporary folder that is renamed into place only when every
+file is complete, and ``latest.json`` is replaced atomically afterwards, so an interruption at
+any moment leaves the previous checkpoint intact and pointed to.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+#: Tag written into every checkpoint's state.json; anything else is a foreign checkpoint.
+CHECKPOINT_FORMAT = "hytl-checkpoint/1"
+LATEST = "latest.json"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint is missing, corrupt, or was not written by this tool."""
+
+
+def write_json_atomic(path: Path, payload: Any) -> None:
+    """Write JSON next to ``path`` and rename it into place (atomic on POSIX)."""
+    temporary = path.with_name(f".{path.name}.tmp")
+    temporary.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str))
+    os.replace(temporary, path)
+
+
+def save_checkpoint(
+    model: BaseAlgorithm, run_dir: str | Path, low_level_steps: int, state: dict[str, Any], keep: int = 2
+) -> Path:
+    """Write a complete checkpoint for ``low_level_steps`` and point ``latest.json`` at it.
+
+    :param model: the algorithm (its replay buffer is saved too when it has one)
+    :param run_dir: the run folder
+    :param low_level_steps: the step count the checkpoint is named after
+    :param state: counters and schedules to restore on resume (JSON-serialisable)
+    :param keep: how many of the newest checkpoints to keep (older ones are deleted)
+    :return: the checkpoint's folder
+    """
+    root = Path(run_dir) / "checkpoints"
+    root.mkdir(parents=True, exist_ok=True)
+    name = f"step_{low_level_steps:09d}"
+    final = root / name
+    staging = root / f".{name}.partial"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    model.save(staging / "model.zip")
+    if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
+        model.save_replay_buffer(staging / "replay_buffer.pkl")
+    (staging / "state.json").write_text(
+        json.dumps(
+            {"format": CHECKPOINT_FORMAT, "low_level_steps": low_level_steps, **state}, indent=2, default=str
+        )
+    )
+    shutil.rmtree(final, ignore_errors=True)
+    os.replace(staging, final)
+    write_json_atomic(root / LATEST, {"checkpoint": name})
+    for old in sorted(path for path in root.glob("step_*") if path.is_dir())[:-keep]:
+        shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path:
+    """The folder of the newest complete checkpoint of a run.
+
+    :raises CheckpointError: if the run has none, or ``latest.json`` is damaged.
+    """
+    root = Path(run_dir) / "checkpoints"
+    pointer = root / LATEST
+    if not pointer.is_file():
+        raise CheckpointError(f"{str(run_dir)!r} has no checkpoint (no {pointer})")
+    try:
+        name = json.loads(pointer.read_text())["checkpoint"]
+    except (json.JSONDecodeError, KeyError, TypeError) as error:
+        raise CheckpointError(f"{pointer} is corrupt: {error}") from error
+    return validate_checkpoint(root / name)
+
+
+def validate_checkpoint(folder: str | Path) -> Path:
+    """Check that ``folder`` is a complete checkpoint written by this tool.
+
+    :raises CheckpointError: naming what is missing or wrong.
+    """
+    folder = Path(folder)
+    state_file = folder / "state.json"
+    model_file = folder / "model.zip"
+    if not folder.is_dir() or not state_file.is_file() or not model_file.is_file():
+        raise CheckpointError(f"{folder} is not a checkpoint: it needs model.zip and state.json")
+    try:
+        state = json.loads(state_file.read_text())
+    except json.JSONDecodeError as error:
+        raise CheckpointError(f"{state_file} is corrupt: {error}") from error
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{folder} is a foreign checkpoint: state.json has format {state.get('format') if isinstance(state, dict) else None!r}, "
+            f"expected {CHECKPOINT_FORMAT!r}"
+        )
+    try:
+        with zipfile.ZipFile(model_file) as archive:
+            if "data" not in archive.namelist():
+                raise CheckpointError(f"{model_file} is not a Stable-Baselines3 model (no 'data' entry)")
+            damaged = archive.testzip()
+    except zipfile.BadZipFile as error:
+        raise CheckpointError(f"{model_file} is corrupt: {error}") from error
+    if damaged is not None:
+        raise CheckpointError(f"{model_file} is corrupt: entry {damaged!r} fails its checksum")
+    return folder
+
+
+def read_state(folder: str | Path) -> dict[str, Any]:
+    """The counters and schedules saved with a checkpoint."""
+    return json.loads((validate_checkpoint(folder) / "state.json").read_text())

@@ -1,0 +1,60 @@
+"""Atomic checkpoints: round trip, interrupted writes, corrupt and foreign checkpoints."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stable_baselines3 import SAC
+
+from hytl_sb3.checkpoints import CheckpointError, latest_checkpoint, read_state, save_checkpoint
+
+
+@pytest.fixture(scope="module")
+def model() -> SAC:
+    model = SAC("MlpPolicy", "Pendulum-v1", learning_starts=20, batch_size=16, buffer_size=500, seed=0)
+    model.learn(60)
+    return model
+
+
+def test_round_trip_restores_model_buffer_and_state(model: SAC, tmp_path: Path) -> None:
+    save_checkpoint(model, tmp_path, 1000, {"episodes": 3})
+    folder = save_checkpoint(model, tmp_path, 2000, {"episodes": 7})
+    assert latest_checkpoint(tmp_path) == folder
+    assert read_state(folder)["episodes"] == 7
+    loaded = SAC.load(folder / "model.zip")
+    loaded.load_replay_buffer(folder / "replay_buffer.pkl")
+    assert loaded.replay_buffer.size() == model.replay_buffer.size()
+    obs = np.zeros(3, dtype=np.float32)
+    np.testing.assert_allclose(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
+
+
+def test_old_checkpoints_are_pruned_and_partial_ones_ignored(model: SAC, tmp_path: Path) -> None:
+    for steps in (1, 2, 3):
+        save_checkpoint(model, tmp_path, steps, {}, keep=2)
+    names = sorted(path.name for path in (tmp_path / "checkpoints").glob("step_*"))
+    assert names == ["step_000000002", "step_000000003"]
+    # a write interrupted before the rename leaves only a hidden partial folder behind
+    (tmp_path / "checkpoints" / ".step_000000004.partial").mkdir()
+    assert latest_checkpoint(tmp_path).name == "step_000000003"
+
+
+def test_missing_corrupt_and_foreign_checkpoints_are_clear_errors(model: SAC, tmp_path: Path) -> None:
+    with pytest.raises(CheckpointError, match="has no checkpoint"):
+        latest_checkpoint(tmp_path)
+    folder = save_checkpoint(model, tmp_path, 10, {})
+    (folder / "model.zip").write_bytes(b"not a zip")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        latest_checkpoint(tmp_path)
+    with zipfile.ZipFile(folder / "model.zip", "w") as archive:
+        archive.writestr("weights.bin", b"0")
+    with pytest.raises(CheckpointError, match="not a Stable-Baselines3 model"):
+        latest_checkpoint(tmp_path)
+    (folder / "state.json").write_text(json.dumps({"format": "someone-else"}))
+    with pytest.raises(CheckpointError, match="foreign checkpoint"):
+        latest_checkpoint(tmp_path)
