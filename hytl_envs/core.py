@@ -1,0 +1,476 @@
+"""The TL-PAMDP environment base class shared by every HyTL task.
+
+:class:`HyTLEnv` is a :class:`gymnasium.Env` that owns a robosuite environment (not robosuite's
+``GymWrapper``: see ``shared/spec/pitfalls.md``). One :meth:`HyTLEnv.step` executes one
+behaviour primitive (:mod:`hytl_envs.primitives`) as a loop of low-level controller steps,
+labels the new state, progresses the sc-LTL task formula (:mod:`hytl_envs.ltl`) and returns
+
+    reward = r_env + r_aff + r_phi
+
+with ``r_env`` the task's shaped reward at the primitive's last low-level step, ``r_aff =
+-affordance_penalty · (1 - affordance)`` and ``r_phi = ±reward_phi`` once the formula becomes
+true / false. A task subclass supplies the robosuite model, the object observation, the labels,
+the affordance keypoints and (optionally) the shaped reward.
+
+robosuite is imported lazily (inside methods), so importing this module stays cheap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar, SupportsFloat
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from hytl_envs import primitives
+from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, parse, progress
+from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveConfig
+
+#: Dimensions of the robot part of the state: eef pos (3), eef quat (4), gripper qpos (2), qvel (2).
+ROBOT_STATE_DIM = 11
+#: Bound of every state value (positions in m, quaternions, gripper joints): never reached in
+#: practice; the state is clipped to it so that ``observation_space.contains(obs)`` always holds.
+STATE_BOUND = 10.0
+#: robosuite's horizon is never reached: the low-level budget is counted here.
+_ROBOSUITE_HORIZON = 10**9
+
+
+def controller_config(robot: str = "Panda") -> dict[str, Any]:
+    """robosuite 1.5 composite controller config: OSC_POSE, absolute goals in the world frame.
+
+    MAPLE's gains (kp 150, damping ratio 1) are robosuite's defaults. Goal clipping and the
+    top-down orientation are done by the primitives, since robosuite 1.5's OSC refuses
+    position and orientation limits.
+    """
+    from robosuite.controllers import load_composite_controller_config
+
+    config = load_composite_controller_config(robot=robot)  # the robot's default BASIC config
+    for part in config["body_parts"].values():
+        if part.get("type") == "OSC_POSE":
+            part["input_type"] = "absolute"
+            part["input_ref_frame"] = "world"
+    return config
+
+
+class RobosuiteArm:
+    """The :class:`hytl_envs.primitives.Arm` of a single-arm robosuite env.
+
+    :meth:`step` is the one place where a low-level control step is taken. It runs robosuite's
+    own substep loop (``BaseEnv.step``: ``step1``, the robot's controllers, ``step2``, once per
+    MuJoCo substep) but skips what robosuite also does at every control step and the HyTL env
+    reads only once per primitive call: the observables, the reward and the done flag. The
+    physics is identical to robosuite's ``env.step`` (a test checks it); ``use_env_step=True``
+    calls ``env.step`` itself.
+
+    Args:
+        sim_env: the robosuite env.
+        use_env_step: take each control step with robosuite's ``env.step``.
+    """
+
+    def __init__(self, sim_env: Any, use_env_step: bool = False) -> None:
+        self._sim_env = sim_env
+        self._robot = sim_env.robots[0]
+        self._arm_name = self._robot.arms[0]
+        self._site_id = self._robot.eef_site_id[self._arm_name]
+        self._action = np.zeros(self._robot.action_dim)
+        self._substeps = int(sim_env.control_timestep / sim_env.model_timestep)
+        self.use_env_step = use_env_step
+
+    @property
+    def _data(self) -> Any:
+        return self._sim_env.sim.data._data
+
+    def eef_pos(self) -> np.ndarray:
+        return self._data.site_xpos[self._site_id].copy()
+
+    def eef_yaw(self) -> float:
+        return primitives.yaw_of_rotation(self._data.site_xmat[self._site_id].reshape(3, 3))
+
+    def step(self, goal_pos: np.ndarray, goal_yaw: float, gripper: float) -> None:
+        action = self._action
+        action[0:3] = goal_pos
+        action[3:6] = primitives.top_down_rotvec(goal_yaw)
+        action[6] = gripper
+        sim_env = self._sim_env
+        if self.use_env_step:
+            sim_env.step(action)
+            return
+        sim, robot, lite = sim_env.sim, self._robot, sim_env.lite_physics
+        sim_env.timestep += 1
+        for substep in range(self._substeps):
+            if lite:
+                sim.step1()
+            else:
+                sim.forward()
+            robot.control(action, policy_step=substep == 0)
+            if lite:
+                sim.step2()
+            else:
+                sim.step()
+        sim_env.cur_time += sim_env.control_timestep
+
+
+class HyTLEnv(gymnasium.Env):
+    """Base class of the HyTL tasks: a TL-PAMDP over MAPLE's primitives on robosuite 1.5.
+
+    Subclasses set :attr:`propositions`, :attr:`default_ltl` (and :attr:`primitive_config` if
+    they change the primitive geometry) and implement :meth:`_make_sim`,
+    :meth:`_object_state`, :meth:`labels` and :meth:`keypoints`; :meth:`_task_reward`
+    defaults to the robosuite env's own shaped reward.
+
+    A primitive runs for at most its own step budget and at most the low-level steps left in
+    the episode: one that would overrun the episode budget is cut off there, and the episode
+    is truncated. Every primitive takes at least one low-level step. ``info`` carries
+    ``r_env``, ``r_aff``, ``r_phi`` (summing to the reward), ``affordance``, ``labels`` (the
+    set of true propositions after the call), ``ltl`` (the progressed formula as text),
+    ``primitive`` (its name), ``primitive_reached``, ``low_level_steps`` (this call),
+    ``episode_low_level_steps``, ``is_success`` (the formula became true) and ``eef_pos``.
+    The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
+
+    Args:
+        ltl: the task formula, sc-LTL infix text (``"F(a & F b)"``) or a
+            :class:`~hytl_envs.ltl.Formula` over the task's :attr:`propositions`; ``None``
+            uses :attr:`default_ltl`. Unknown propositions, a formula that is not co-safe or
+            one longer than ``max_len`` tokens raise ``ValueError``.
+        reward_phi: ``r_phi`` magnitude: ``+reward_phi`` when the formula progresses to true,
+            ``-reward_phi`` when it progresses to false.
+        control_freq: low-level control frequency in Hz (MAPLE: 10).
+        horizon: episode budget in low-level control steps (MAPLE: 150); using it up
+            truncates the episode.
+        robot: robosuite robot name (the primitives are tuned for ``"Panda"``).
+        seed: seed of the model-level randomisation (object sizes drawn when the model is
+            built) and of the first :meth:`reset` if that is called without a seed.
+        render_mode: ``None`` or ``"rgb_array"`` (offscreen rendering: set ``MUJOCO_GL``,
+            e.g. ``egl`` or ``osmesa``, before the first robosuite import).
+        max_len: length the formula's token ids are padded to in the observation.
+        affordance_penalty: weight of the affordance term, ``r_aff = -affordance_penalty ·
+            (1 - affordance)`` (MAPLE: 15).
+        render_camera: camera rendered by :meth:`render`.
+        render_size: ``(height, width)`` of rendered frames.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    #: The task's atomic propositions, in vocabulary order.
+    propositions: ClassVar[tuple[str, ...]] = ()
+    #: The task's default formula (infix).
+    default_ltl: ClassVar[str] = ""
+    #: Geometry, thresholds and budgets of the primitives for this task.
+    primitive_config: ClassVar[PrimitiveConfig] = PrimitiveConfig()
+    #: Names of the primitives, in the order of the discrete action.
+    primitive_names: ClassVar[tuple[str, ...]] = PRIMITIVE_NAMES
+
+    def __init__(
+        self,
+        ltl: str | Formula | None = None,
+        *,
+        reward_phi: float = 1.0,
+        control_freq: float = 10,
+        horizon: int = 150,
+        robot: str = "Panda",
+        seed: int | None = None,
+        render_mode: str | None = None,
+        max_len: int = 32,
+        affordance_penalty: float = 15.0,
+        render_camera: str = "frontview",
+        render_size: tuple[int, int] = (256, 256),
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
+        if horizon < 1:
+            raise ValueError(f"horizon must be a positive number of low-level steps, got {horizon}")
+        self.render_mode = render_mode
+        self.reward_phi = float(reward_phi)
+        self.control_freq = control_freq
+        self.horizon = int(horizon)
+        self.max_len = int(max_len)
+        self.affordance_penalty = float(affordance_penalty)
+        self.render_camera = render_camera
+        self.render_size = tuple(render_size)
+        self.metadata = {**self.metadata, "render_fps": control_freq}
+
+        self.vocabulary = Vocabulary(self.propositions)
+        self.formula = self._check_formula(self.default_ltl if ltl is None else ltl)
+
+        self._sim_env = self._make_sim(
+            robots=robot,
+            controller_configs=controller_config(robot),
+            use_camera_obs=False,
+            has_renderer=False,
+            has_offscreen_renderer=render_mode == "rgb_array",
+            reward_shaping=True,
+            reward_scale=5.0,
+            control_freq=control_freq,
+            horizon=_ROBOSUITE_HORIZON,
+            ignore_done=True,
+            hard_reset=False,
+            seed=seed,
+        )
+        # Observations are built here from the simulator state, once per primitive call:
+        # robosuite's observables would otherwise be sampled at every control step.
+        for name in list(self._sim_env._observables):
+            self._sim_env.modify_observable(name, "enabled", False)
+        self._arm = RobosuiteArm(self._sim_env)
+        self._pending_seed = seed
+
+        state_dim = ROBOT_STATE_DIM + self._object_state().shape[0]
+        self.observation_space = spaces.Dict(
+            {
+                "state": spaces.Box(-STATE_BOUND, STATE_BOUND, (state_dim,), np.float32),
+                "ltl": spaces.Box(0, len(self.vocabulary) - 1, (self.max_len,), np.int16),
+            }
+        )
+        self.action_space = spaces.Tuple(
+            (spaces.Discrete(NUM_PRIMITIVES), spaces.Box(-1.0, 1.0, (PARAM_DIM,), np.float32))
+        )
+
+        self._progressed = self.formula
+        self._episode_steps = 0
+        self._needs_reset = True
+
+    # ------------------------------------------------------------------ task hooks
+
+    def _make_sim(self, **robosuite_kwargs: Any) -> Any:
+        """Build the task's robosuite env from the common settings (``hard_reset=False`` etc.)."""
+        raise NotImplementedError
+
+    def _object_state(self) -> np.ndarray:
+        """The task's object observation (float64), read from the simulator."""
+        raise NotImplementedError
+
+    def labels(self) -> set[str]:
+        """The set of the task's propositions that hold in the current state."""
+        raise NotImplementedError
+
+    def keypoints(self) -> dict[str, list[np.ndarray]]:
+        """Affordance keypoints, ``{"reach": [...], "grasp": [...], "push": [...]}`` (world)."""
+        raise NotImplementedError
+
+    def _task_reward(self) -> float:
+        """The task's shaped reward in the current state (reward scale 5)."""
+        return float(self._sim_env.reward())
+
+    # ------------------------------------------------------------------ public helpers
+
+    @property
+    def sim_env(self) -> Any:
+        """The robosuite environment this env owns."""
+        return self._sim_env
+
+    @property
+    def progressed_formula(self) -> Formula:
+        """The formula progressed over the episode so far."""
+        return self._progressed
+
+    def gripper_yaw(self) -> float:
+        """The grip site's current yaw in the ``euler(π, 0, yaw)`` convention of the yaw parameters."""
+        return self._arm.eef_yaw()
+
+    def encode_action(
+        self,
+        primitive: str | int,
+        target: Sequence[float] | None = None,
+        yaw: float | None = None,
+        delta: Sequence[float] | None = None,
+        gripper: float | None = None,
+        symmetry: float | None = None,
+    ) -> tuple[int, np.ndarray]:
+        """The hybrid action making ``primitive`` aim at world-frame values.
+
+        The inverse of the parameter mapping, for scripted policies, demos and tests:
+
+        - ``atomic``: ``delta`` Δxyz in metres (≤ 5 cm per axis), ``yaw`` Δyaw in radians
+          (≤ 0.5), ``gripper`` in [-1, 1] (−1 opens, +1 closes, 0 holds);
+        - ``reach``: ``target``;
+        - ``grasp``: ``target`` and ``yaw`` (``None``: the gripper's current yaw);
+        - ``push``: ``target`` (start point), ``yaw`` (``None``: current) and ``delta``, the
+          push displacement (≤ 0.25, 0.25, 0.05 m);
+        - ``release``: nothing.
+
+        ``symmetry`` (radians, grasp and push) is the yaw period of the object aimed at, e.g.
+        ``π/2`` for a cube: of the yaws equivalent to ``yaw`` under it, the one nearest the
+        gripper's current yaw is used (the gripper's own half-turn symmetry always applies).
+        Values beyond a primitive's range (a target outside the workspace, say) are clipped.
+        """
+        index = self._primitive_index(primitive)
+        if PRIMITIVE_NAMES[index] in ("grasp", "push"):
+            if yaw is None:
+                yaw = self.gripper_yaw()
+            elif symmetry is not None:
+                yaw = primitives.nearest_symmetric_yaw(yaw, self.gripper_yaw(), symmetry)
+        params = primitives.encode(index, self.primitive_config, target, yaw, delta, gripper)
+        return index, params
+
+    # ------------------------------------------------------------------ gymnasium API
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is None and self._pending_seed is not None:
+            seed = self._pending_seed
+        self._pending_seed = None
+        if seed is not None:
+            self._reseed(seed)
+        self._sim_env.reset()
+        self._progressed = self.formula
+        self._episode_steps = 0
+        self._needs_reset = False
+        info = {
+            "labels": self.labels(),
+            "ltl": str(self._progressed),
+            "is_success": False,
+            "eef_pos": self._arm.eef_pos(),
+        }
+        return self._observation(), info
+
+    def step(
+        self, action: tuple[int, np.ndarray]
+    ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
+        """Execute one primitive.
+
+        Args:
+            action: ``(primitive index, 8 parameters)``. Parameters outside [-1, 1] are clipped;
+                NaN or infinite values raise ``ValueError``, as do a wrong shape or index.
+        """
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        primitive, params = self._validate_action(action)
+        command = primitives.decode(primitive, params, self.primitive_config)
+        affordance = primitives.affordance(command, self.keypoints(), self.primitive_config)
+
+        remaining = self.horizon - self._episode_steps
+        budget = min(self.primitive_config.max_steps[command.name], max(remaining, 1))
+        result = primitives.execute(command, self._arm, self.primitive_config, budget)
+        self._episode_steps += result.low_level_steps
+
+        labels = self.labels()
+        self._progressed = progress(self._progressed, labels)
+        success = self._progressed == TRUE
+        terminated = success or self._progressed == FALSE
+        truncated = not terminated and self._episode_steps >= self.horizon
+
+        r_env = self._task_reward()
+        r_aff = -self.affordance_penalty * (1.0 - affordance)
+        r_phi = self.reward_phi if success else (-self.reward_phi if terminated else 0.0)
+        info = {
+            "r_env": r_env,
+            "r_aff": r_aff,
+            "r_phi": r_phi,
+            "affordance": affordance,
+            "labels": labels,
+            "ltl": str(self._progressed),
+            "primitive": command.name,
+            "primitive_reached": result.reached,
+            "low_level_steps": result.low_level_steps,
+            "episode_low_level_steps": self._episode_steps,
+            "is_success": success,
+            "eef_pos": self._arm.eef_pos(),
+        }
+        return self._observation(), r_env + r_aff + r_phi, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        height, width = self.render_size
+        frame = self._sim_env.sim.render(width=width, height=height, camera_name=self.render_camera)
+        return frame[::-1].copy()  # MuJoCo's offscreen buffer is bottom-up
+
+    def close(self) -> None:
+        self._sim_env.close()
+
+    # ------------------------------------------------------------------ internals
+
+    def _check_formula(self, ltl: str | Formula) -> Formula:
+        known = ", ".join(self.propositions)
+        if isinstance(ltl, Formula):
+            formula = ltl
+        elif isinstance(ltl, str):
+            try:
+                formula = parse(ltl)
+            except ValueError as error:
+                raise ValueError(f"invalid ltl={ltl!r}: {error} (task propositions: {known})") from None
+        else:
+            raise TypeError(f"ltl must be infix text or a Formula, got {type(ltl).__name__}")
+        unknown = sorted(formula.propositions - set(self.propositions))
+        if unknown:
+            raise ValueError(
+                f"ltl={str(formula)!r} uses unknown proposition(s) {', '.join(unknown)}; "
+                f"the task's propositions are: {known}"
+            )
+        self.vocabulary.encode(formula, self.max_len)  # raises if longer than max_len
+        return formula
+
+    def _reseed(self, seed: int) -> None:
+        """Reseed robosuite's own RNG and every placement sampler holding a reference to it."""
+        rng = np.random.default_rng(seed)
+        self._sim_env.rng = rng
+        stack = [self._sim_env.placement_initializer]
+        while stack:
+            sampler = stack.pop()
+            if sampler is None:
+                continue
+            sampler.rng = rng
+            stack.extend(getattr(sampler, "samplers", {}).values())
+
+    def _robot_state(self) -> np.ndarray:
+        """eef (grip site) pos, eef (hand body) quat xyzw, gripper qpos and qvel, as robosuite's."""
+        robot = self._sim_env.robots[0]
+        arm = robot.arms[0]
+        data = self._sim_env.sim.data._data
+        hand = self._sim_env.sim.model.body_name2id(robot.robot_model.eef_name[arm])
+        quat_wxyz = data.xquat[hand]
+        return np.concatenate(
+            [
+                data.site_xpos[robot.eef_site_id[arm]],
+                quat_wxyz[[1, 2, 3, 0]],
+                data.qpos[robot._ref_gripper_joint_pos_indexes[arm]],
+                data.qvel[robot._ref_gripper_joint_vel_indexes[arm]],
+            ]
+        )
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        state = np.concatenate([self._robot_state(), self._object_state()])
+        state = np.clip(state, -STATE_BOUND, STATE_BOUND).astype(np.float32)
+        return {"state": state, "ltl": self.vocabulary.encode(self._progressed, self.max_len)}
+
+    def _primitive_index(self, primitive: str | int | np.integer) -> int:
+        if isinstance(primitive, str):
+            if primitive not in PRIMITIVE_NAMES:
+                raise ValueError(f"unknown primitive {primitive!r}; expected one of {PRIMITIVE_NAMES}")
+            return PRIMITIVE_NAMES.index(primitive)
+        if isinstance(primitive, (bool, np.bool_)) or not isinstance(primitive, (int, np.integer)):
+            raise ValueError(f"primitive must be a name or an index, got {primitive!r}")
+        if not 0 <= int(primitive) < NUM_PRIMITIVES:
+            raise ValueError(f"primitive index {primitive} out of range; expected one of {PRIMITIVE_NAMES}")
+        return int(primitive)
+
+    def _validate_action(self, action: Any) -> tuple[int, np.ndarray]:
+        expected = f"expected an action in {self.action_space}: (primitive index, {PARAM_DIM} parameters)"
+        if not isinstance(action, (tuple, list)) or len(action) != 2:
+            raise ValueError(f"bad action {action!r}; {expected}")
+        primitive, params = action
+        if isinstance(primitive, np.ndarray) and primitive.shape == ():
+            primitive = primitive.item()
+        if (
+            isinstance(primitive, (bool, np.bool_))
+            or not isinstance(primitive, (int, np.integer))
+            or not 0 <= int(primitive) < NUM_PRIMITIVES
+        ):
+            raise ValueError(f"bad primitive index {primitive!r}; {expected}")
+        params = np.asarray(params, dtype=np.float64)
+        if params.shape != (PARAM_DIM,):
+            raise ValueError(f"bad parameter shape {params.shape}; {expected}")
+        if not np.all(np.isfinite(params)):
+            raise ValueError(f"action parameters must be finite, got {params}")
+        return int(primitive), np.clip(params, -1.0, 1.0)
+
+
+def as_keypoint_lists(keypoints: Mapping[str, Sequence[np.ndarray]]) -> dict[str, list[np.ndarray]]:
+    """Copy keypoints into fresh float64 arrays, with every primitive key present."""
+    return {
+        name: [np.array(point, dtype=np.float64) for point in keypoints.get(name, ())]
+        for name in ("reach", "grasp", "push")
+    }

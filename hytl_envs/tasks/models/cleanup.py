@@ -1,0 +1,306 @@
+"""Cleanup: MAPLE's pick-and-place plus push task, built from robosuite 1.5's building blocks."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.objects import BoxObject, CompositeObject
+from robosuite.models.tasks import ManipulationTask
+from robosuite.utils.mjcf_utils import CustomMaterial, array_to_string
+from robosuite.utils.placement_samplers import UniformRandomSampler
+
+from hytl_envs.tasks.models.common import TABLE_FULL_SIZE, TABLE_OFFSET, HyTLTaskModel, xyzw
+
+#: Table body centre (the bin and the storage patch are children of the table body).
+TABLE_BODY_POS = np.array(TABLE_OFFSET) - np.array((0.0, 0.0, TABLE_FULL_SIZE[2] / 2))
+#: The bin, attached to the table at table-local (-0.175, -0.175, 0): world (-0.25, -0.175, 0.775).
+BIN_TABLE_POS = (-0.175, -0.175, 0.0)
+BIN_FRICTION = (1.0, 0.005, 0.0001)
+#: Bin geoms in the bin frame: (name, half-size, position). Base z 0.775-0.815, walls to 0.875,
+#: interior 0.18 × 0.28 m.
+BIN_GEOMS = (
+    ("base", (0.1, 0.15, 0.02), (0.0, 0.0, 0.02)),
+    ("wall_neg_y", (0.11, 0.01, 0.05), (0.0, -0.15, 0.05)),
+    ("wall_pos_y", (0.11, 0.01, 0.05), (0.0, 0.15, 0.05)),
+    ("wall_neg_x", (0.01, 0.15, 0.05), (-0.1, 0.0, 0.05)),
+    ("wall_pos_x", (0.01, 0.15, 0.05), (0.1, 0.0, 0.05)),
+)
+#: The storage patch (visual only): half (0.2, 0.4, 0.026) at table-local (-0.2, 0, 0).
+STORAGE_TABLE_POS = (-0.2, 0.0, 0.0)
+STORAGE_HALF_SIZE = (0.2, 0.4, 0.026)
+#: Where jello is pushed to (world xy, on the storage patch) and how close counts as pushed.
+PUSH_TARGET_XY = (-0.225, 0.15)
+PUSHED_DISTANCE = 0.10
+#: Objects: box half-sizes, density 1000 (MuJoCo's default).
+SPAM_HALF_SIZE = (0.03, 0.0165, 0.02475)
+JELLO_HALF_SIZE = (0.042, 0.051, 0.015)  # 10.2 cm wide: wider than the ~8 cm gripper opening
+OBJECT_DENSITY = 1000.0
+#: Placement, table-relative (world x ∈ [-0.075, 0.085]), random yaw, non-overlapping. The
+#: z offset is not in MAPLE's spec; 0.01 is robosuite's Stack value.
+OBJECT_X_RANGE = (0.0, 0.16)
+OBJECT_Y_RANGE = (-0.16, 0.16)
+OBJECT_Z_OFFSET = 0.01
+#: In the bin: the spam's centre within the bin's walls (|dx| < 0.10, |dy| < 0.15) and below 0.85.
+IN_BIN_HALF_XY = (0.10, 0.15)
+IN_BIN_MAX_Z = 0.85
+#: The lift stage's target height: the table body's centre (z 0.775) + 0.15, as in Nut Assembly.
+LIFT_TARGET_Z = 0.925
+#: The reach keypoint: this far above the bin's origin.
+REACH_KEYPOINT_HEIGHT = 0.15
+
+
+class CleanupStages(NamedTuple):
+    """MAPLE's Cleanup reward terms (unscaled)."""
+
+    reach: float  # 0.1 (1 - tanh(10 ‖eef - spam‖))
+    grasp: float  # 0.35 while spam is grasped
+    lift: float  # 0.35 + 0.15 (1 - tanh(15 max(0.925 - spam_z, 0))) while grasped
+    hover: float  # lift + 0.2 (1 - tanh(10 ‖bin_xy - spam_xy‖))
+    pnp: float  # 1 with spam in the bin, else max(reach, grasp, lift, hover)
+    push: float  # 1 - tanh(5 ‖jello_xy - target_xy‖)
+
+
+def _wood(texture: str, name: str) -> CustomMaterial:
+    """One of robosuite's wood textures as a cube-mapped material (as robosuite's Stack)."""
+    return CustomMaterial(
+        texture=texture,
+        tex_name=name,
+        mat_name=f"{name}_mat",
+        tex_attrib={"type": "cube"},
+        mat_attrib={"texrepeat": "1 1", "specular": "0.4", "shininess": "0.1"},
+    )
+
+
+class HyTLCleanupTask(HyTLTaskModel, ManipulationEnv):
+    """MAPLE's Cleanup: put the spam box into the bin and push the jello box onto its spot.
+
+    robosuite 1.5 has no Cleanup; this rebuilds MAPLE's from robosuite's ``TableArena``,
+    ``CompositeObject``, ``BoxObject``, materials and ``UniformRandomSampler``, with MAPLE's
+    numbers (``shared/spec/tasks.md``):
+
+    - table: 0.8 × 0.8 × 0.05 m, offset (-0.075, 0, 0.8), friction (1, 5e-3, 1e-4);
+    - a visual "storage" patch, half (0.2, 0.4, 0.026) at table-local (-0.2, 0, 0), with a
+      visual disc of radius 0.10 marking where the jello counts as pushed;
+    - a bin attached to the table at table-local (-0.175, -0.175, 0), world
+      (-0.25, -0.175, 0.775): base half (0.1, 0.15, 0.02) at +0.02 (z 0.775-0.815), walls to
+      z 0.875, two half (0.11, 0.01, 0.05) at y ±0.15 and two half (0.01, 0.15, 0.05) at
+      x ±0.1, friction (1, 0.005, 0.0001); interior 0.18 × 0.28 m;
+    - ``spam``: box half (0.03, 0.0165, 0.02475), red, density 1000: pick it and place it in
+      the bin; ``jello``: box half (0.042, 0.051, 0.015), green, density 1000, wider than the
+      gripper opens, so it can only be pushed;
+    - both start at table-relative x ∈ [0, 0.16], y ∈ [-0.16, 0.16], random yaw,
+      non-overlapping, z offset 0.01.
+
+    Reward ``(pnp + push) · reward_scale`` (at most 10), the terms of :class:`CleanupStages`.
+    The spam is in the bin when its centre is within |dx| < 0.10, |dy| < 0.15 of the bin's
+    centre and below z 0.85; the jello is pushed when its centre is within 0.10 m (xy) of
+    (-0.225, 0.15). Success: both. Sparse reward (``reward_shaping=False``):
+    ``(in_bin + pushed) · reward_scale``.
+
+    Differences from MAPLE: plain robosuite wood textures instead of MAPLE's photo textures
+    (robosuite 1.5 ships neither); the hover term is paid whether or not the spam is grasped
+    (as robosuite's own NutAssembly and PickPlace hover terms; lift is 0 unless grasped).
+
+    Args:
+        table_full_size, table_friction, table_offset: the table (defaults above).
+        reward_scale, reward_shaping: as in robosuite (defaults 5, True).
+        use_object_obs: add the ``object_state`` observable (:meth:`object_observation`).
+        placement_initializer: a sampler to use instead of the default one.
+        **kwargs: any argument of robosuite's ``ManipulationEnv``; defaults as
+            :data:`~hytl_envs.tasks.models.common.ROBOSUITE_DEFAULTS`.
+    """
+
+    propositions = ("jello_pushed", "spam_in_bin")
+    default_formula = "F jello_pushed & F spam_in_bin"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**self._take_task_settings(kwargs))
+
+    # ------------------------------------------------------------------ model
+
+    def _load_model(self) -> None:
+        super()._load_model()
+        xpos = self.robots[0].robot_model.base_xpos_offset["table"](self.table_full_size[0])
+        self.robots[0].robot_model.set_base_xpos(xpos)
+
+        arena = TableArena(
+            table_full_size=self.table_full_size,
+            table_friction=self.table_friction,
+            table_offset=self.table_offset,
+        )
+        arena.set_origin([0, 0, 0])
+
+        self.bin = CompositeObject(
+            name="bin",
+            total_size=(0.11, 0.16, 0.05),
+            geom_types=["box"] * len(BIN_GEOMS),
+            geom_sizes=[size for _, size, _ in BIN_GEOMS],
+            geom_locations=[pos for _, _, pos in BIN_GEOMS],
+            geom_names=[name for name, _, _ in BIN_GEOMS],
+            geom_materials=["bin_wood_mat"] * len(BIN_GEOMS),
+            geom_frictions=[BIN_FRICTION] * len(BIN_GEOMS),
+            locations_relative_to_center=True,
+            joints=None,
+        )
+        self.bin.append_material(_wood("WoodDark", "bin_wood"))
+        # The push-target disc in the storage frame, just above the patch's top face.
+        push_target_local = (
+            PUSH_TARGET_XY[0] - TABLE_BODY_POS[0] - STORAGE_TABLE_POS[0],
+            PUSH_TARGET_XY[1] - TABLE_BODY_POS[1] - STORAGE_TABLE_POS[1],
+            STORAGE_HALF_SIZE[2] + 0.0005,
+        )
+        self.storage = CompositeObject(
+            name="storage",
+            total_size=STORAGE_HALF_SIZE,
+            geom_types=["box", "cylinder"],
+            geom_sizes=[STORAGE_HALF_SIZE, (PUSHED_DISTANCE, 0.0005)],
+            geom_locations=[(0.0, 0.0, 0.0), push_target_local],
+            geom_names=["patch", "push_target"],
+            geom_rgbas=[(0.55, 0.45, 0.35, 1.0), (0.2, 0.6, 0.2, 0.6)],
+            locations_relative_to_center=True,
+            joints=None,
+            obj_types="visual",
+        )
+        for fixture, table_pos in ((self.bin, BIN_TABLE_POS), (self.storage, STORAGE_TABLE_POS)):
+            fixture.get_obj().set("pos", array_to_string(table_pos))
+            arena.table_body.append(fixture.get_obj())
+
+        self.spam = BoxObject(
+            name="spam",
+            size=SPAM_HALF_SIZE,
+            rgba=(0.8, 0.1, 0.1, 1.0),
+            material=_wood("WoodRed", "spam_wood"),
+            density=OBJECT_DENSITY,
+        )
+        self.jello = BoxObject(
+            name="jello",
+            size=JELLO_HALF_SIZE,
+            rgba=(0.1, 0.7, 0.1, 1.0),
+            material=_wood("WoodGreen", "jello_wood"),
+            density=OBJECT_DENSITY,
+        )
+        objects = [self.spam, self.jello]
+        if self.placement_initializer is None:
+            self.placement_initializer = UniformRandomSampler(
+                name="ObjectSampler",
+                x_range=OBJECT_X_RANGE,
+                y_range=OBJECT_Y_RANGE,
+                rotation=None,
+                ensure_object_boundary_in_range=False,
+                ensure_valid_placement=True,
+                reference_pos=self.table_offset,
+                z_offset=OBJECT_Z_OFFSET,
+                rng=self.rng,
+            )
+        self.placement_initializer.reset()
+        self.placement_initializer.add_objects(objects)
+
+        self.model = ManipulationTask(
+            mujoco_arena=arena,
+            mujoco_robots=[robot.robot_model for robot in self.robots],
+            mujoco_objects=objects,
+        )
+        # The fixtures hang under the table body, not in mujoco_objects: merge their materials.
+        self.model.merge_assets(self.bin)
+        self.model.merge_assets(self.storage)
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        self.spam_body_id = self.sim.model.body_name2id(self.spam.root_body)
+        self.jello_body_id = self.sim.model.body_name2id(self.jello.root_body)
+        self.bin_body_id = self.sim.model.body_name2id(self.bin.root_body)
+
+    def _setup_observables(self) -> dict[str, Any]:
+        return self._add_object_state_observable(super()._setup_observables())
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        if not self.deterministic_reset:
+            self._place_objects()
+
+    # ------------------------------------------------------------------ geometry
+
+    def _spam_pos(self) -> np.ndarray:
+        return self.sim.data.body_xpos[self.spam_body_id].copy()
+
+    def _jello_pos(self) -> np.ndarray:
+        return self.sim.data.body_xpos[self.jello_body_id].copy()
+
+    def _bin_pos(self) -> np.ndarray:
+        return self.sim.data.body_xpos[self.bin_body_id].copy()
+
+    def spam_in_bin(self) -> bool:
+        """The spam's centre inside the bin's walls and below z 0.85."""
+        offset = np.abs(self._spam_pos()[:2] - self._bin_pos()[:2])
+        return bool(np.all(offset < IN_BIN_HALF_XY) and self._spam_pos()[2] < IN_BIN_MAX_Z)
+
+    def push_distance(self) -> float:
+        """‖jello_xy - target_xy‖."""
+        return float(np.linalg.norm(self._jello_pos()[:2] - np.array(PUSH_TARGET_XY)))
+
+    def jello_pushed(self) -> bool:
+        """The jello's centre within 0.10 m (xy) of the push target."""
+        return self.push_distance() <= PUSHED_DISTANCE
+
+    # ------------------------------------------------------------------ reward and success
+
+    def staged_rewards(self) -> CleanupStages:
+        """MAPLE's terms (see :class:`CleanupStages`)."""
+        spam = self._spam_pos()
+        reach = 0.1 * (1.0 - np.tanh(10.0 * np.linalg.norm(self._grip_site_pos() - spam)))
+        grasped = self._grasping(self.spam)
+        grasp = 0.35 if grasped else 0.0
+        lift = 0.0
+        if grasped:
+            lift = 0.35 + 0.15 * (1.0 - np.tanh(15.0 * max(LIFT_TARGET_Z - spam[2], 0.0)))
+        hover = lift + 0.2 * (1.0 - np.tanh(10.0 * np.linalg.norm(self._bin_pos()[:2] - spam[:2])))
+        pnp = 1.0 if self.spam_in_bin() else max(reach, grasp, lift, hover)
+        push = 1.0 - np.tanh(5.0 * self.push_distance())
+        return CleanupStages(float(reach), grasp, float(lift), float(hover), float(pnp), float(push))
+
+    def reward(self, action: Any = None) -> float:
+        """``(pnp + push) · reward_scale`` (sparse: ``(in_bin + pushed) · reward_scale``)."""
+        if self.reward_shaping:
+            stages = self.staged_rewards()
+            reward = stages.pnp + stages.push
+        else:
+            reward = float(self.spam_in_bin()) + float(self.jello_pushed())
+        if self.reward_scale is not None:
+            reward *= self.reward_scale
+        return float(reward)
+
+    def _check_success(self) -> bool:
+        """Spam in the bin and jello pushed."""
+        return self.spam_in_bin() and self.jello_pushed()
+
+    # ------------------------------------------------------------------ HyTL interface
+
+    def labels(self) -> set[str]:
+        labels = set()
+        if self.jello_pushed():
+            labels.add("jello_pushed")
+        if self.spam_in_bin():
+            labels.add("spam_in_bin")
+        return labels
+
+    def keypoints(self) -> dict[str, list[np.ndarray]]:
+        return {
+            "reach": [self._bin_pos() + np.array((0.0, 0.0, REACH_KEYPOINT_HEIGHT))],
+            "grasp": [self._spam_pos()],
+            "push": [self._jello_pos()],
+        }
+
+    def object_observation(self) -> np.ndarray:
+        """14 values: spam pos, jello pos, spam quat (xyzw), jello quat (xyzw)."""
+        data = self.sim.data
+        return np.concatenate(
+            [
+                self._spam_pos(),
+                self._jello_pos(),
+                xyzw(data.body_xquat[self.spam_body_id]),
+                xyzw(data.body_xquat[self.jello_body_id]),
+            ]
+        ).astype(np.float32)

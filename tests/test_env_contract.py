@@ -1,0 +1,167 @@
+"""The interface contract every registered HyTL env keeps (parametrised over the registry)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gymnasium_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import hytl_envs
+from hytl_envs.ltl import FALSE, TRUE, Formula, parse
+from hytl_envs.registration import ENV_IDS
+from hytl_envs.wrappers import FlattenHybridAction
+
+INFO_KEYS = {"r_env", "r_aff", "r_phi", "labels", "ltl", "primitive", "low_level_steps", "is_success"}
+
+
+@pytest.fixture(scope="module", params=sorted(ENV_IDS))
+def env(request):
+    env = gymnasium.make(f"hytl_envs:{request.param}", seed=0)  # the module-prefixed form
+    yield env.unwrapped
+    env.close()
+
+
+def test_import_is_cheap():
+    code = (
+        "import sys, hytl_envs, hytl_envs.core, hytl_envs.primitives, hytl_envs.tasks, hytl_envs.wrappers; "
+        "heavy = sorted(m for m in ('torch', 'stable_baselines3', 'robosuite', 'mujoco') if m in sys.modules); "
+        "print(','.join(heavy))"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == ""
+
+
+def test_registered_ids():
+    for env_id, entry_point in ENV_IDS.items():
+        assert gymnasium.spec(env_id).entry_point == entry_point
+        assert isinstance(entry_point, str)
+    assert hytl_envs.__version__
+
+
+def test_gymnasium_check_env(env):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gymnasium_check_env(env, skip_render_check=True)
+
+
+def test_sb3_check_env_on_flattened(env):
+    wrapped = FlattenHybridAction(env)
+    assert wrapped.action_space == gymnasium.spaces.Box(-1, 1, (13,), np.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(wrapped, warn=True)
+        # the one warning Gymnasium gives for any wrapper: "different from the unwrapped version"
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped version")
+        gymnasium_check_env(wrapped, skip_render_check=True)
+
+
+def test_interface(env):
+    assert env.primitive_names == ("atomic", "reach", "grasp", "push", "release")
+    assert isinstance(env.formula, Formula)
+    assert env.formula.propositions <= set(env.propositions)
+    assert isinstance(env.propositions, tuple)
+    vocab_size = len(env.vocabulary)
+    ltl_space = env.observation_space["ltl"]
+    assert ltl_space.dtype == np.int16 and ltl_space.shape == (32,)
+    assert ltl_space.low.min() == 0 and ltl_space.high.max() == vocab_size - 1
+    state_space = env.observation_space["state"]
+    assert state_space.dtype == np.float32 and state_space.shape[0] > 11
+
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    np.testing.assert_allclose(obs["state"][:3], info["eef_pos"], atol=1e-6)
+    assert info["ltl"] == str(env.formula)
+    keypoints = env.keypoints()
+    assert set(keypoints) == {"reach", "grasp", "push"}
+    for points in keypoints.values():
+        for point in points:
+            assert np.shape(point) == (3,)
+
+
+def test_steps_keep_the_contract(env):
+    env.reset(seed=1)
+    env.action_space.seed(1)
+    total = 0
+    for _ in range(4):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+        assert set(info) >= INFO_KEYS
+        assert info["primitive"] in env.primitive_names
+        assert info["labels"] <= set(env.propositions)
+        assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
+        assert info["r_aff"] <= 0.0
+        assert info["is_success"] == (parse(info["ltl"]) == TRUE)
+        assert terminated == (parse(info["ltl"]) in (TRUE, FALSE))
+        assert info["low_level_steps"] >= 1
+        total += info["low_level_steps"]
+        np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(parse(info["ltl"]), 32))
+        if terminated or truncated:
+            break
+    assert info["episode_low_level_steps"] == total
+
+
+def test_seeded_determinism(env):
+    def rollout():
+        obs, _ = env.reset(seed=7)
+        env.action_space.seed(7)
+        states = [obs["state"]]
+        for _ in range(3):
+            obs, reward, *_ = env.step(env.action_space.sample())
+            states.append(np.append(obs["state"], reward))
+        return np.concatenate(states)
+
+    np.testing.assert_array_equal(rollout(), rollout())
+
+
+def test_truncation_at_budget(env):
+    env.reset(seed=2)
+    hold = env.encode_action("atomic")  # zero delta, gripper held: the formula never progresses
+    for step in range(1, env.horizon + 1):
+        _, _, terminated, truncated, info = env.step(hold)
+        assert not terminated
+        assert truncated == (step == env.horizon)
+    assert info["episode_low_level_steps"] == env.horizon
+
+
+def test_custom_ltl_accepted(env):
+    last = env.propositions[-1]
+    custom = gymnasium.make(env.spec.id, ltl=f"F {last}", seed=0).unwrapped
+    try:
+        assert custom.formula == parse(f"F {last}")
+        obs, _ = custom.reset(seed=0)
+        np.testing.assert_array_equal(obs["ltl"], custom.vocabulary.encode(parse(f"F {last}"), 32))
+    finally:
+        custom.close()
+
+
+@pytest.mark.parametrize("bad", ["F unknown_prop", "G {p}", "F({p} &", "!F {p}"])
+def test_invalid_ltl_refused(env, bad):
+    with pytest.raises(ValueError, match=env.propositions[0]):
+        type(env)(ltl=bad.format(p=env.propositions[0]))
+
+
+def test_flatten_argmax_and_restriction(env):
+    flat = FlattenHybridAction(env)
+    params = np.linspace(-1, 1, 8, dtype=np.float32)
+    action = np.concatenate([[0.1, 0.9, -0.3, 0.2, 0.0], params]).astype(np.float32)
+    primitive, inner = flat.action(action)
+    assert primitive == 1
+    np.testing.assert_array_equal(inner, params)
+    np.testing.assert_array_equal(flat.flatten((primitive, inner)), [-1, 1, -1, -1, -1, *params])
+
+    atomic_only = FlattenHybridAction(env, primitives=("atomic",))
+    assert atomic_only.action(action)[0] == 0
+    push_or_release = FlattenHybridAction(env, primitives=("release", "push"))
+    assert push_or_release.action(action)[0] == 3
+    with pytest.raises(ValueError, match="finite"):
+        flat.action(np.full(13, np.nan, dtype=np.float32))
+    with pytest.raises(ValueError, match=r"Box\(-1.0, 1.0, \(13,\)"):
+        flat.action(np.zeros(12, dtype=np.float32))
+    with pytest.raises(ValueError, match="subset"):
+        FlattenHybridAction(env, primitives=("lift",))

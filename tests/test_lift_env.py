@@ -1,0 +1,255 @@
+"""HyTL-Lift-v0 end to end: every primitive driven by scripted parameters, rewards, episodes."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+import hytl_envs  # noqa: F401
+from hytl_envs.ltl import TRUE, parse
+
+CUBE = slice(11, 14)  # cube position in the state vector
+CUBE_QUAT = slice(14, 18)
+GRIPPER_QPOS = slice(7, 9)
+ABOVE = np.array([0.0, 0.0, 0.1])  # the lift target, over the cube
+
+
+@pytest.fixture(scope="module")
+def env():
+    env = gymnasium.make("HyTL-Lift-v0", seed=0).unwrapped
+    yield env
+    env.close()
+
+
+def cube_yaw(state: np.ndarray) -> float:
+    x, y, z, w = state[CUBE_QUAT]
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def grasp_cube(env, obs):
+    """Grasp at the cube with the yaw of its faces nearest the gripper's (cube: every 90°)."""
+    yaw = cube_yaw(obs["state"])
+    action = env.encode_action("grasp", target=obs["state"][CUBE], yaw=yaw, symmetry=np.pi / 2)
+    np.testing.assert_array_equal(
+        action[1],
+        env.encode_action("grasp", target=obs["state"][CUBE], yaw=yaw + np.pi / 2, symmetry=np.pi / 2)[1],
+    )
+    return env.step(action)
+
+
+def test_spaces_and_interface(env):
+    assert env.primitive_names == ("atomic", "reach", "grasp", "push", "release")
+    assert env.propositions == ("cube_grasped", "cube_lifted")
+    assert env.formula == parse("F(cube_grasped & F cube_lifted)")
+    assert env.action_space == gymnasium.spaces.Tuple(
+        (gymnasium.spaces.Discrete(5), gymnasium.spaces.Box(-1, 1, (8,), np.float32))
+    )
+    assert env.observation_space["state"].shape == (21,)
+    assert env.observation_space["ltl"].dtype == np.int16
+    assert env.observation_space["ltl"].high.max() == len(env.vocabulary) - 1
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    np.testing.assert_allclose(obs["state"][:3], info["eef_pos"], atol=1e-6)
+    np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(env.formula, 32))
+    keypoints = env.keypoints()
+    np.testing.assert_allclose(keypoints["grasp"][0], obs["state"][CUBE], atol=1e-6)
+    np.testing.assert_allclose(keypoints["reach"][0], obs["state"][CUBE] + ABOVE, atol=1e-6)
+    assert keypoints["push"] == []
+
+
+@pytest.mark.parametrize("target", [(-0.15, 0.10, 0.90), (0.05, -0.15, 0.85)])
+def test_reach_ends_within_2cm(env, target):
+    env.reset(seed=2)
+    _, reward, terminated, _, info = env.step(env.encode_action("reach", target=target))
+    assert info["primitive"] == "reach" and info["primitive_reached"]
+    assert np.linalg.norm(info["eef_pos"] - np.array(target)) < 0.02
+    assert 1 <= info["low_level_steps"] <= 15
+    assert not terminated
+    # far from the reach keypoint (10 cm above the cube): penalised
+    assert info["r_aff"] < 0
+    assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_grasp_then_lift_satisfies_formula(env, seed):
+    obs, _ = env.reset(seed=seed)
+    cube = obs["state"][CUBE].copy()
+    obs, reward, terminated, truncated, info = grasp_cube(env, obs)
+    assert info["labels"] == {"cube_grasped"}
+    assert info["ltl"] == "F cube_lifted"
+    assert info["r_aff"] == 0.0  # the target is the grasp keypoint
+    assert info["primitive_reached"] and not terminated
+    np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(parse("F cube_lifted"), 32))
+
+    obs, reward, terminated, truncated, info = env.step(env.encode_action("reach", target=cube + ABOVE))
+    assert info["labels"] == {"cube_grasped", "cube_lifted"}
+    assert obs["state"][CUBE][2] > cube[2] + 0.04
+    assert env.progressed_formula == TRUE and info["ltl"] == "true"
+    assert terminated and not truncated and info["is_success"]
+    assert info["r_phi"] == 1.0
+    assert info["r_env"] == pytest.approx(5.0)  # robosuite's lift stage, scaled to 5
+    assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
+    assert obs["ltl"][0] == env.vocabulary.encode(TRUE, 32)[0]
+
+
+def test_release_opens_gripper_and_drops_cube():
+    # a formula that stays open after the lift, so that the episode goes on to the release
+    env = gymnasium.make("HyTL-Lift-v0", ltl="F(cube_lifted & F(!cube_grasped & !cube_lifted))", seed=0)
+    env = env.unwrapped
+    try:
+        obs, _ = env.reset(seed=5)
+        cube = obs["state"][CUBE].copy()
+        grasp_cube(env, obs)
+        obs, _, terminated, _, info = env.step(env.encode_action("reach", target=cube + ABOVE))
+        assert info["ltl"] == "F(!cube_grasped & !cube_lifted)" and not terminated
+        opening_held = obs["state"][GRIPPER_QPOS][0] - obs["state"][GRIPPER_QPOS][1]
+        assert obs["state"][CUBE][2] > cube[2] + 0.05
+        obs, _, terminated, _, info = env.step(env.encode_action("release"))
+        opening = obs["state"][GRIPPER_QPOS][0] - obs["state"][GRIPPER_QPOS][1]
+        assert info["low_level_steps"] == env.primitive_config.release_steps == 10
+        assert opening > opening_held + 0.01
+        resting = 0.80 + env.sim_env.cube.size[2]  # the cube's centre when it rests on the table
+        assert obs["state"][CUBE][2] == pytest.approx(resting, abs=0.005)
+        assert info["labels"] == set()
+        assert terminated and info["is_success"]
+    finally:
+        env.close()
+
+
+def test_push_moves_cube(env):
+    obs, _ = env.reset(seed=6)
+    cube = obs["state"][CUBE].copy()
+    start = cube + np.array([-0.08, 0.0, 0.0])
+    action = env.encode_action("push", target=start, yaw=np.pi / 2, delta=(0.16, 0.0, 0.0))
+    obs, _, _, _, info = env.step(action)
+    moved = obs["state"][CUBE] - cube
+    assert moved[0] > 0.03  # pushed along +x
+    assert abs(moved[1]) < 0.03
+    assert info["low_level_steps"] <= 20
+
+
+def test_atomic_moves_by_delta(env):
+    obs, _ = env.reset(seed=7)
+    eef = obs["state"][:3].copy()
+    obs, _, _, _, info = env.step(env.encode_action("atomic", delta=(0.0, 0.0, -0.04)))
+    assert info["low_level_steps"] == 1 and info["r_aff"] == 0.0
+    # the goal is 4 cm below; one 0.1 s control step from rest covers part of it
+    moved = obs["state"][:3] - eef
+    assert moved[2] < -0.01
+    assert np.linalg.norm(moved[:2]) < 0.5 * abs(moved[2])
+
+
+def test_affordance_penalty(env):
+    obs, _ = env.reset(seed=8)
+    far = obs["state"][CUBE] + np.array([0.0, 0.15, 0.0])
+    _, reward, _, _, info = env.step(env.encode_action("grasp", target=far, yaw=0.0))
+    # 15 cm off in y, threshold 3 cm: 1 - tanh(10 · 0.12) = 0.166...
+    target = far.copy()
+    target[2] = min(target[2], 0.85)
+    excess = np.maximum(np.abs(env.keypoints()["grasp"][0] - target) - 0.03, 0).sum()
+    assert info["affordance"] < 0.3
+    assert info["r_aff"] == pytest.approx(-15.0 * (1.0 - info["affordance"]))
+    assert excess > 0.1
+    assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
+
+
+def test_truncation_at_budget(env):
+    env.reset(seed=9)
+    total, calls = 0, 0
+    while True:
+        _, _, terminated, truncated, info = env.step(env.encode_action("reach", target=(0.1, 0.25, 0.95)))
+        total += info["low_level_steps"]
+        calls += 1
+        assert not terminated
+        if truncated:
+            break
+        assert total < 150
+    assert total == 150 == info["episode_low_level_steps"]
+
+
+def test_seeded_determinism(env):
+    rng = np.random.default_rng(0)
+    actions = [(int(rng.integers(5)), rng.uniform(-1, 1, 8).astype(np.float32)) for _ in range(6)]
+
+    def rollout():
+        obs, _ = env.reset(seed=11)
+        trajectory = [obs["state"]]
+        for action in actions:
+            obs, reward, *_ = env.step(action)
+            trajectory.append(np.append(obs["state"], reward))
+        return trajectory
+
+    first, second = rollout(), rollout()
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a, b)
+    other, _ = env.reset(seed=12)
+    assert not np.array_equal(other["state"], first[0])
+
+
+def test_low_level_loop_matches_robosuite_step(env):
+    """The HyTL control step runs robosuite's own physics: same joints as env.step, bit for bit."""
+    rng = np.random.default_rng(1)
+    actions = [(int(rng.integers(5)), rng.uniform(-1, 1, 8).astype(np.float32)) for _ in range(5)]
+
+    def joints(use_env_step):
+        env._arm.use_env_step = use_env_step
+        try:
+            env.reset(seed=13)
+            for action in actions:
+                env.step(action)
+        finally:
+            env._arm.use_env_step = False
+        return env.sim_env.sim.data.qpos.copy()
+
+    np.testing.assert_array_equal(joints(False), joints(True))
+
+
+def test_out_of_range_params_are_clipped(env):
+    params = np.array([3.0, -7.0, 2.0, 0, 0, 0, 0, 0], dtype=np.float32)
+    env.reset(seed=14)
+    clipped = env.step((1, np.clip(params, -1, 1)))[0]["state"]
+    env.reset(seed=14)
+    raw = env.step((1, params))[0]["state"]
+    np.testing.assert_array_equal(clipped, raw)
+
+
+@pytest.mark.parametrize(
+    ("action", "match"),
+    [
+        ((1, np.full(8, np.nan)), "finite"),
+        ((0, np.array([0, 0, np.inf, 0, 0, 0, 0, 0])), "finite"),
+        ((1, np.zeros(7)), r"Tuple\(Discrete\(5\)"),
+        ((5, np.zeros(8)), r"Tuple\(Discrete\(5\)"),
+        ((-1, np.zeros(8)), "primitive index"),
+        ((1.5, np.zeros(8)), "primitive index"),
+        (np.zeros(13), r"Tuple\(Discrete\(5\)"),
+    ],
+)
+def test_bad_actions_raise(env, action, match):
+    env.reset(seed=15)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+def test_encode_action_requires_its_arguments(env):
+    with pytest.raises(ValueError, match="target"):
+        env.encode_action("grasp")
+    with pytest.raises(ValueError, match="unknown primitive"):
+        env.encode_action("lift")
+    index, params = env.encode_action("release")
+    assert index == 4 and params.dtype == np.float32 and not params.any()
+
+
+def test_render_rgb_array():
+    try:
+        env = gymnasium.make("HyTL-Lift-v0", render_mode="rgb_array", seed=0, render_size=(64, 80))
+        env.reset(seed=0)
+        frame = env.render()
+    except Exception as error:  # no offscreen GL (EGL/OSMesa) on this machine
+        pytest.skip(f"offscreen rendering unavailable: {error}")
+    try:
+        assert frame.shape == (64, 80, 3) and frame.dtype == np.uint8
+        assert frame.std() > 5  # a scene, not a blank buffer
+    finally:
+        env.close()
