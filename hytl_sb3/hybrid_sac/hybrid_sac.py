@@ -1,0 +1,630 @@
+"""HybridSAC: MAPLE's hybrid soft actor-critic with HyTL's task representation and waypoint planner."""
+
+from __future__ import annotations
+
+import collections
+from copy import deepcopy
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.vec_env import VecEnv
+from torch.nn import functional as F
+
+from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
+from hytl_sb3.waypoint_planning import WaypointGuidance
+
+SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
+
+#: Observation key of the current waypoint, added by HybridSAC when waypoints are used.
+WAYPOINT_KEY = "waypoint"
+
+
+def infer_num_primitives(env: VecEnv) -> int:
+    """Number of primitive scores ``K`` at the start of a flattened hybrid action.
+
+    Asks the env (through its wrappers) for ``num_primitives``, then for ``primitive_names``.
+    """
+    for attribute in ("num_primitives", "primitive_names"):
+        try:
+            value = env.get_attr(attribute, indices=[0])[0]
+        except AttributeError:
+            continue
+        return int(value) if attribute == "num_primitives" else len(value)
+    raise ValueError("cannot infer the number of primitives from the env: pass num_primitives")
+
+
+class HybridSAC(SAC):
+    """Hybrid soft actor-critic over a flattened parameterised action space (MAPLE, HyTL).
+
+    The policy picks a primitive ``k ~ π_k(·|s, φ_θ, w)`` (categorical) and its parameters
+    ``x ~ π_p(·|s, φ_θ, w, k)`` (squashed Gaussian); see :mod:`hytl_sb3.hybrid_sac.policies`.
+    Losses (HyTL's "update equation", MAPLE's hybrid SAC):
+
+    * critic: ``(Q(s, h, w) − (r + γ (Q'(s', h', w') − α_k log π_k(k'|s') − α_p log π_p(x'|s', k'))))²``
+      with one sampled next action ``h' = (k', x')`` and the clipped double-Q target;
+    * actor: ``Σ_k π_k(k|s) [α_k log π_k(k|s) + α_p log π_p(x_k|s, k) − min_i Q_i(s, k, x_k)]``,
+      the expectation over the ``K`` primitives computed exactly, ``x_k`` reparametrised;
+    * temperatures: ``α_k`` and ``α_p`` auto-tuned towards their own target entropies
+      ``H̄_k`` and ``H̄_p``, the discrete entropy ``E_k[−log π_k]`` and the continuous
+      ``E_k[−log π_p(x_k)]`` both taken exactly over ``k``; MAPLE's schedule: ``H̄_k = 0.97 ln K``
+      then ``0.5 ln K``, ``H̄_p = 0`` then ``−P``, switching after ``entropy_switch_steps``
+      gradient steps (200 epochs × 1000 in MAPLE);
+    * waypoint planner (when ``use_waypoints``): REINFORCE on each finished episode's return
+      ``R̃`` (sum of the env's TL-PAMDP rewards) with the mean return of the last
+      ``planner_baseline_window`` episodes as baseline.
+
+    Critic and actor losses are computed on the same networks and applied in one optimizer step
+    (as rlkit, MAPLE's code base); the formula encoder is trained by both (see the policies module).
+
+    With waypoints, the observation the policy and critic see gets a ``"waypoint"`` key: HybridSAC
+    samples each env's sequence at episode start, tracks the current waypoint, and stores it with
+    every transition (observation and next observation). :meth:`predict` does the same from the
+    ``state``/``episode_start`` arguments, as a recurrent policy does, so ``evaluate_policy`` works
+    unchanged; without ``state`` every call plans afresh from the given observation.
+
+    :param policy: the policy model (``"MultiInputPolicy"``)
+    :param env: the environment (Dict observation, flattened hybrid ``Box`` action)
+    :param learning_rate: learning rate of the networks (and of the temperatures)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: env steps of uniformly random actions before learning starts
+    :param batch_size: minibatch size of each gradient step
+    :param tau: soft (Polyak) update coefficient of the target critic
+    :param gamma: discount factor (per primitive call)
+    :param train_freq: update the model every ``train_freq`` steps (or ``(n, "episode")``)
+    :param gradient_steps: gradient steps after each rollout (``-1``: as many as env steps)
+    :param action_noise: action noise added to the sampled actions (usually ``None``)
+    :param replay_buffer_class: replay buffer class (``DictReplayBuffer`` by default)
+    :param replay_buffer_kwargs: keyword arguments of the replay buffer
+    :param optimize_memory_usage: SB3's memory-efficient buffer variant
+    :param ent_coef: ``"auto"`` or ``"auto_<init>"``: both temperatures are learned from ``init``
+    :param target_update_interval: target critic update every this many gradient steps
+    :param target_entropy: unused, kept for SAC's signature (see the entropy arguments below)
+    :param num_primitives: ``K``; inferred from the env's ``num_primitives``/``primitive_names``
+    :param allowed_primitives: primitive indices the policy may choose (``None``: all)
+    :param discrete_entropy_scales: ``(start, end)`` factors of ``ln K_allowed`` in ``H̄_k``
+    :param continuous_entropy_targets: ``(start, end)`` of ``H̄_p``; ``None`` = ``(0, −P)``
+    :param entropy_switch_steps: gradient steps after which the targets switch from start to end
+    :param use_waypoints: plan waypoints and append the current one to the observation
+    :param way_dist: distance (m) at which guidance moves on to the next waypoint
+    :param eef_key: observation key holding the end-effector position
+    :param eef_slice: ``(start, stop)`` of the end-effector position in that key
+    :param waypoint_shaping_weight: weight of HyTL's released-code shaping ``ctrl_r`` added to the
+        stored reward (1 within ``way_dist``, else the decrease in distance); 0 = off (paper)
+    :param planner_baseline_window: finished episodes averaged for the REINFORCE baseline
+    :param stats_window_size: window of the rollout statistics
+    :param tensorboard_log: tensorboard log folder (``None``: no tensorboard)
+    :param policy_kwargs: keyword arguments of :class:`HybridSACPolicy`
+    :param verbose: verbosity level
+    :param seed: seed of the pseudo-random generators
+    :param device: device (``"cpu"``, ``"cuda"``, ``"auto"``)
+    :param _init_setup_model: build the networks at construction
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MultiInputPolicy": MultiInputPolicy}
+    policy: HybridSACPolicy
+    actor: HybridActor
+    critic: HybridCritic
+    critic_target: HybridCritic
+
+    def __init__(
+        self,
+        policy: str | type[HybridSACPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        ent_coef: str = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        num_primitives: int | None = None,
+        allowed_primitives: list[int] | None = None,
+        discrete_entropy_scales: tuple[float, float] = (0.97, 0.5),
+        continuous_entropy_targets: tuple[float, float] | None = None,
+        entropy_switch_steps: int = 200_000,
+        use_waypoints: bool = False,
+        way_dist: float = 0.1,
+        eef_key: str = "state",
+        eef_slice: tuple[int, int] = (0, 3),
+        waypoint_shaping_weight: float = 0.0,
+        planner_baseline_window: int = 100,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if not (isinstance(ent_coef, str) and ent_coef.startswith("auto")):
+            raise ValueError("HybridSAC learns both temperatures: ent_coef must be 'auto' or 'auto_<init>'")
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        if self.env is not None and not isinstance(self.observation_space, spaces.Dict):
+            raise TypeError(f"HybridSAC needs a Dict observation space, got {self.observation_space}")
+        if num_primitives is None and self.env is not None:
+            num_primitives = infer_num_primitives(self.env)
+        self.num_primitives = num_primitives
+        self.allowed_primitives = allowed_primitives
+        self.discrete_entropy_scales = tuple(discrete_entropy_scales)
+        self.continuous_entropy_targets = continuous_entropy_targets
+        self.entropy_switch_steps = entropy_switch_steps
+        self.use_waypoints = use_waypoints
+        self.way_dist = way_dist
+        self.eef_key = eef_key
+        self.eef_slice = tuple(eef_slice)
+        self.waypoint_shaping_weight = waypoint_shaping_weight
+        self.planner_baseline_window = planner_baseline_window
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ setup
+    def policy_observation_space(self) -> spaces.Dict:
+        """The env's observation space, plus the ``"waypoint"`` key when waypoints are used."""
+        assert isinstance(self.observation_space, spaces.Dict)
+        if not self.use_waypoints:
+            return self.observation_space
+        return spaces.Dict(
+            {
+                **self.observation_space.spaces,
+                WAYPOINT_KEY: spaces.Box(-np.inf, np.inf, (3,), np.float32),
+            }
+        )
+
+    def _setup_model(self) -> None:
+        # OffPolicyAlgorithm._setup_model, with the waypoint-augmented space for policy and buffer
+        # (the algorithm keeps the env's space, so set_env/load check against the env unchanged).
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        policy_space = self.policy_observation_space()
+        if self.replay_buffer_class is None:
+            self.replay_buffer_class = DictReplayBuffer
+        if self.replay_buffer is None:
+            self.replay_buffer = self.replay_buffer_class(
+                self.buffer_size,
+                policy_space,
+                self.action_space,
+                device=self.device,
+                n_envs=self.n_envs,
+                optimize_memory_usage=self.optimize_memory_usage,
+                **self.replay_buffer_kwargs,
+            )
+        if self.num_primitives is None:
+            raise ValueError("pass num_primitives when building HybridSAC without an env")
+        # OffPolicyAlgorithm adds ``use_sde`` for SAC's policy; gSDE has no meaning for a hybrid action.
+        if self.policy_kwargs.pop("use_sde", False):
+            raise ValueError("HybridSAC does not support gSDE")
+        policy_kwargs = {"num_primitives": self.num_primitives, **self.policy_kwargs}
+        if self.allowed_primitives is not None:
+            policy_kwargs.setdefault("allowed_primitives", self.allowed_primitives)
+        if self.use_waypoints:
+            extractor_kwargs = dict(policy_kwargs.get("features_extractor_kwargs") or {})
+            extractor_kwargs.setdefault("eef_slice", self.eef_slice)
+            policy_kwargs["features_extractor_kwargs"] = extractor_kwargs
+        self.policy = self.policy_class(
+            policy_space, self.action_space, self.lr_schedule, **policy_kwargs
+        ).to(self.device)
+        self._convert_train_freq()
+        self._create_aliases()
+
+        init_value = float(self.ent_coef.split("_")[1]) if "_" in self.ent_coef else 1.0
+        if init_value <= 0.0:
+            raise ValueError("the initial value of ent_coef must be greater than 0")
+        self.log_ent_coef_discrete = th.log(th.full((1,), init_value, device=self.device)).requires_grad_(
+            True
+        )
+        self.log_ent_coef_continuous = th.log(th.full((1,), init_value, device=self.device)).requires_grad_(
+            True
+        )
+        self.ent_coef_optimizer = th.optim.Adam(
+            [self.log_ent_coef_discrete, self.log_ent_coef_continuous], lr=self.lr_schedule(1)
+        )
+        self._waypoint_guidance: WaypointGuidance | None = None
+        self._plan_records: list[dict[str, Any]] = []
+        self._finished_plans: list[dict[str, Any]] = []
+        self._planner_returns: collections.deque[float] = collections.deque(
+            maxlen=self.planner_baseline_window
+        )
+        self.last_waypoints: np.ndarray | None = None
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
+
+    @property
+    def n_allowed_primitives(self) -> int:
+        """Number of primitives the policy may choose."""
+        return int(self.actor.allowed_mask.sum().item())
+
+    def target_entropies(self) -> tuple[float, float]:
+        """Current ``(H̄_k, H̄_p)`` of MAPLE's schedule."""
+        phase = 0 if self._n_updates < self.entropy_switch_steps else 1
+        discrete = self.discrete_entropy_scales[phase] * float(np.log(self.n_allowed_primitives))
+        continuous = self.continuous_entropy_targets or (0.0, -float(self.policy.parameter_dim))
+        return discrete, float(continuous[phase])
+
+    # ------------------------------------------------------------------ waypoints
+    def _eef(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        start, stop = self.eef_slice
+        return np.asarray(observation[self.eef_key], dtype=np.float32)[:, start:stop]
+
+    def plan_waypoints(
+        self, observation: dict[str, np.ndarray], deterministic: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Sample waypoint sequences from (vectorised) first observations.
+
+        :return: ``(n, n_waypoints, 3)`` waypoints and their ``(n,)`` log-probabilities
+        """
+        assert self.policy.planner is not None
+        obs_tensor, _ = self.policy.obs_to_tensor(
+            {key: observation[key] for key in self.observation_space.spaces}
+        )
+        with th.no_grad():
+            context = self.policy.planner_context(obs_tensor)
+            start = th.as_tensor(self._eef(observation), device=self.device)
+            waypoints, log_prob = self.policy.planner.sample(context, start, deterministic=deterministic)
+        return waypoints.cpu().numpy(), log_prob.cpu().numpy()
+
+    def _with_waypoint(
+        self, observation: dict[str, np.ndarray], waypoint: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        return {**observation, WAYPOINT_KEY: waypoint.astype(np.float32)}
+
+    def _start_rollout_plans(self) -> None:
+        """Plan every training env from its current observation (start of learning)."""
+        assert self._last_obs is not None and isinstance(self._last_obs, dict)
+        plans, _ = self.plan_waypoints(self._last_obs)
+        self._waypoint_guidance = WaypointGuidance(plans, self.way_dist)
+        self._waypoint_guidance.advance(self._eef(self._last_obs))
+        self._plan_records = [
+            self._plan_record(self._last_obs, env_index, plans[env_index]) for env_index in range(len(plans))
+        ]
+        self.last_waypoints = plans
+
+    def _plan_record(
+        self, observation: dict[str, np.ndarray], env_index: int, plan: np.ndarray
+    ) -> dict[str, Any]:
+        return {
+            "observation": {
+                key: np.array(observation[key][env_index]) for key in self.observation_space.spaces
+            },
+            "start": self._eef(observation)[env_index].copy(),
+            "waypoints": plan.copy(),
+            "return": 0.0,
+        }
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ):
+        last_obs = self._last_obs
+        result = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        if self.use_waypoints and (self._last_obs is not last_obs or self._waypoint_guidance is None):
+            self._start_rollout_plans()
+        return result
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """Action of the policy; with waypoints, ``state`` carries each env's plan (see the class doc).
+
+        :param observation: the env's observation (single or vectorised)
+        :param state: ``(waypoints, index)`` returned by the previous call, or ``None``
+        :param episode_start: which envs start an episode (they get a new plan)
+        :param deterministic: mode of the primitive, the parameters and the waypoints
+        :return: the action and the next ``state`` (``None`` without waypoints)
+        """
+        if not self.use_waypoints or WAYPOINT_KEY in observation:
+            return self.policy.predict(observation, state, episode_start, deterministic)
+        assert isinstance(observation, dict)
+        single = np.asarray(observation[self.eef_key]).shape == self.observation_space[self.eef_key].shape
+        batch = {
+            key: np.asarray(value)[None] if single else np.asarray(value)
+            for key, value in observation.items()
+        }
+        n_envs = len(batch[self.eef_key])
+        if state is None:
+            guidance = WaypointGuidance(self.plan_waypoints(batch, deterministic)[0], self.way_dist)
+        else:
+            guidance = WaypointGuidance(state[0], self.way_dist)
+            guidance.index = np.array(state[1], dtype=np.int64)
+            starting = (
+                np.ones(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
+            )
+            if starting.any():
+                new_plans = self.plan_waypoints(batch, deterministic)[0]
+                for env_index in np.flatnonzero(starting):
+                    guidance.restart(env_index, new_plans[env_index])
+        guidance.advance(self._eef(batch))
+        actions, _ = self.policy.predict(
+            self._with_waypoint(batch, guidance.current()), deterministic=deterministic
+        )
+        return (actions[0] if single else actions), (guidance.plans, guidance.index.copy())
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if self.num_timesteps < learning_starts:
+            # Warm-up: uniform primitive among the allowed ones, uniform parameters.
+            action = np.array([self.action_space.sample() for _ in range(n_envs)], dtype=np.float32)
+            allowed = np.flatnonzero(self.actor.allowed_mask.cpu().numpy())
+            chosen = self.action_space.np_random.choice(allowed, size=n_envs)
+            action[:, : self.num_primitives] = -1.0
+            action[np.arange(n_envs), chosen] = 1.0
+        else:
+            observation = self._last_obs
+            assert isinstance(observation, dict)
+            if self.use_waypoints:
+                assert self._waypoint_guidance is not None
+                observation = self._with_waypoint(observation, self._waypoint_guidance.current())
+            action, _ = self.policy.predict(observation, deterministic=False)
+        if action_noise is not None:
+            action = np.clip(action + action_noise(), -1, 1)
+        return action, action
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        if not self.use_waypoints:
+            super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+            return
+        assert isinstance(new_obs, dict) and isinstance(self._last_obs, dict)
+        assert self._waypoint_guidance is not None
+        if self._vec_normalize_env is not None:
+            raise NotImplementedError("HybridSAC with waypoints does not support VecNormalize")
+        guidance = self._waypoint_guidance
+        waypoint = guidance.current()
+        next_obs = deepcopy(new_obs)
+        for env_index, done in enumerate(dones):
+            if done and infos[env_index].get("terminal_observation") is not None:
+                for key in next_obs:
+                    next_obs[key][env_index] = infos[env_index]["terminal_observation"][key]
+        eef_before, eef_after = self._eef(self._last_obs), self._eef(next_obs)
+        stored_reward = np.array(reward, dtype=np.float32)
+        if self.waypoint_shaping_weight:
+            # HyTL's released-code shaping ctrl_r: 1 within way_dist, else the progress towards w_i.
+            distance_before = np.linalg.norm(eef_before - waypoint, axis=1)
+            distance_after = np.linalg.norm(eef_after - waypoint, axis=1)
+            ctrl_r = np.where(distance_after < self.way_dist, 1.0, distance_before - distance_after)
+            stored_reward = stored_reward + self.waypoint_shaping_weight * ctrl_r.astype(np.float32)
+        guidance.advance(eef_after)  # waypoint of next_obs (also of terminal observations)
+        replay_buffer.add(
+            self._with_waypoint(self._last_obs, waypoint),  # type: ignore[arg-type]
+            self._with_waypoint(next_obs, guidance.current()),  # type: ignore[arg-type]
+            buffer_action,
+            stored_reward,
+            dones,
+            infos,
+        )
+        for env_index, record in enumerate(self._plan_records):
+            record["return"] += float(reward[env_index])
+        if dones.any():
+            new_plans, _ = self.plan_waypoints(new_obs)
+            for env_index in np.flatnonzero(dones):
+                self._plan_records[env_index]["reached"] = int(guidance.index[env_index])
+                self._finished_plans.append(self._plan_records[env_index])
+                guidance.restart(env_index, new_plans[env_index])
+                self._plan_records[env_index] = self._plan_record(new_obs, env_index, new_plans[env_index])
+            guidance.advance(self._eef(new_obs))
+            self.last_waypoints = guidance.plans.copy()
+        self._last_obs = new_obs
+
+    # ------------------------------------------------------------------ training
+    def _train_planner(self) -> float | None:
+        """One REINFORCE step on the episodes finished since the last one; returns the loss."""
+        planner, optimizer = self.policy.planner, self.policy.planner_optimizer
+        if planner is None or optimizer is None or not self._finished_plans:
+            return None
+        episodes, self._finished_plans = self._finished_plans, []
+        returns = np.array([episode["return"] for episode in episodes], dtype=np.float32)
+        self.logger.record(
+            "rollout/waypoint_index_at_end", float(np.mean([e.get("reached", 0) for e in episodes]))
+        )
+        self._planner_returns.extend(returns.tolist())
+        advantages = th.as_tensor(returns - np.mean(self._planner_returns), device=self.device)
+        observation = {
+            key: np.stack([episode["observation"][key] for episode in episodes])
+            for key in self.observation_space.spaces
+        }
+        obs_tensor, _ = self.policy.obs_to_tensor(observation)
+        context = self.policy.planner_context(obs_tensor)
+        start = th.as_tensor(np.stack([episode["start"] for episode in episodes]), device=self.device)
+        waypoints = th.as_tensor(np.stack([episode["waypoints"] for episode in episodes]), device=self.device)
+        loss = -(planner.log_prob(context, start, waypoints) * advantages).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        return float(loss.item())
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.policy.optimizer, self.ent_coef_optimizer])
+        policy, num_primitives = self.policy, self.num_primitives
+        all_primitives = th.eye(num_primitives, device=self.device)
+        logs: dict[str, list[float]] = collections.defaultdict(list)
+
+        for gradient_step in range(gradient_steps):
+            target_discrete, target_continuous = self.target_entropies()
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            discounts = data.discounts if data.discounts is not None else self.gamma
+            # One extractor pass over observations and next observations: the distinct formulas
+            # of both are encoded once (unique-row batching).
+            both = {
+                key: th.cat([data.observations[key], data.next_observations[key]])
+                for key in data.observations
+            }
+            features, next_features = policy.extract_features(both, policy.features_extractor).split(
+                batch_size
+            )
+            next_features = next_features.detach()
+            ent_coef_discrete = th.exp(self.log_ent_coef_discrete.detach())
+            ent_coef_continuous = th.exp(self.log_ent_coef_continuous.detach())
+
+            with th.no_grad():
+                next_log_pi_k, next_parameters, next_log_pi_p = self.actor.sample_all(next_features)
+                next_primitive = self.actor.sample_primitive(next_log_pi_k)
+                rows = th.arange(batch_size, device=self.device)
+                next_actions = th.cat(
+                    [all_primitives[next_primitive], next_parameters[rows, next_primitive]], dim=1
+                )
+                next_q = self.critic_target(next_features, next_actions).min(dim=0).values
+                next_q = (
+                    next_q
+                    - ent_coef_discrete * next_log_pi_k[rows, next_primitive]
+                    - ent_coef_continuous * next_log_pi_p[rows, next_primitive]
+                )
+                target_q = data.rewards.flatten() + (1 - data.dones.flatten()) * discounts * next_q
+
+            features_part = self.critic.features_part(features)
+            current_q = self.critic.from_features_part(features_part, policy.critic_actions(data.actions))
+            critic_loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)
+
+            # Actor: exact expectation over the K primitives; the critic is frozen and reads the
+            # features without gradient (its features part is reused, detached).
+            log_pi_k, parameters, log_pi_p = self.actor.sample_all(features)
+            pi_k = log_pi_k.exp()
+            all_actions = th.cat([all_primitives.expand(batch_size, -1, -1), parameters], dim=2)
+            q_pi = self.critic.from_features_part(features_part.detach(), all_actions, frozen=True)
+            q_pi = q_pi.min(dim=0).values  # (B, K)
+            actor_loss = (
+                (pi_k * (ent_coef_discrete * log_pi_k + ent_coef_continuous * log_pi_p - q_pi)).sum(1).mean()
+            )
+
+            policy.optimizer.zero_grad()
+            (critic_loss + actor_loss).backward()
+            policy.optimizer.step()
+
+            # Temperatures: entropies taken exactly over k (MAPLE).
+            with th.no_grad():
+                neg_entropy_discrete = (pi_k * log_pi_k).sum(1)
+                neg_entropy_continuous = (pi_k * log_pi_p).sum(1)
+            ent_coef_discrete_loss = -(
+                self.log_ent_coef_discrete * (neg_entropy_discrete + target_discrete)
+            ).mean()
+            ent_coef_continuous_loss = -(
+                self.log_ent_coef_continuous * (neg_entropy_continuous + target_continuous)
+            ).mean()
+            self.ent_coef_optimizer.zero_grad()
+            (ent_coef_discrete_loss + ent_coef_continuous_loss).backward()
+            self.ent_coef_optimizer.step()
+
+            if gradient_step % self.target_update_interval == 0:
+                with th.no_grad():
+                    for param, target_param in zip(
+                        self.critic.parameters(), self.critic_target.parameters(), strict=True
+                    ):
+                        target_param.mul_(1 - self.tau).add_(param, alpha=self.tau)
+
+            logs["critic_loss"].append(critic_loss.item())
+            logs["actor_loss"].append(actor_loss.item())
+            logs["ent_coef_discrete"].append(ent_coef_discrete.item())
+            logs["ent_coef_continuous"].append(ent_coef_continuous.item())
+            logs["ent_coef_discrete_loss"].append(ent_coef_discrete_loss.item())
+            logs["ent_coef_continuous_loss"].append(ent_coef_continuous_loss.item())
+            logs["entropy_discrete"].append(-neg_entropy_discrete.mean().item())
+            logs["entropy_continuous"].append(-neg_entropy_continuous.mean().item())
+            logs["q_value"].append(current_q.mean().item())
+
+        self._n_updates += gradient_steps
+        planner_loss = self._train_planner()
+        target_discrete, target_continuous = self.target_entropies()
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        for key, values in logs.items():
+            self.logger.record(f"train/{key}", float(np.mean(values)))
+        self.logger.record("train/target_entropy_discrete", target_discrete)
+        self.logger.record("train/target_entropy_continuous", target_continuous)
+        if planner_loss is not None:
+            self.logger.record("train/planner_loss", planner_loss)
+            self.logger.record("train/planner_return_baseline", float(np.mean(self._planner_returns)))
+
+    def learn(
+        self: SelfHybridSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "HybridSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfHybridSAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    # ------------------------------------------------------------------ save / load
+    def _excluded_save_params(self) -> list[str]:
+        return [
+            *super()._excluded_save_params(),
+            "_waypoint_guidance",
+            "_plan_records",
+            "_finished_plans",
+        ]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts = ["policy", "policy.optimizer", "ent_coef_optimizer"]
+        if self.policy.planner_optimizer is not None:
+            state_dicts.append("policy.planner_optimizer")
+        return state_dicts, ["log_ent_coef_discrete", "log_ent_coef_continuous"]
+
+
+__all__ = ["HybridSAC", "HybridSACPolicy", "MultiInputPolicy", "infer_num_primitives"]

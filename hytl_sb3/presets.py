@@ -1,0 +1,261 @@
+"""The paper's six methods as complete HybridSAC configurations, and :func:`make_model`.
+
+==================  ==============  ===================  =========
+preset              primitives      LTL encoder          waypoints
+==================  ==============  ===================  =========
+``sac``             atomic only     none                 no
+``maple``           all five        none                 no
+``maple-way``       all five        none                 yes
+``maple-ltl2action``all five        LTL2Action R-GCN     no
+``traps-tf-ltl``    all five        Transformer          no
+``hytl``            all five        Transformer          yes
+==================  ==============  ===================  =========
+
+Defaults are MAPLE's hyperparameters (``method.md``): 256×256 ReLU networks, learning rate 3e-5,
+batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive call, two auto-tuned temperatures with
+MAPLE's entropy schedule. Example::
+
+    import gymnasium, hytl_envs
+    from hytl_sb3.presets import make_model
+
+    model = make_model("hytl", gymnasium.make("HyTL-Lift-v0"), seed=0, learning_starts=500)
+    model.learn(10_000)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv
+
+from hytl_sb3.hybrid_sac import HybridSAC
+
+#: Arity of each LTL operator name (``hytl_envs.ltl``'s ``Formula.to_tuple`` names).
+OPERATOR_ARITY = {"not": 1, "next": 1, "eventually": 1, "always": 1, "and": 2, "or": 2, "until": 2}
+
+
+@dataclass(frozen=True)
+class MethodPreset:
+    """A complete HybridSAC configuration of one of the paper's methods.
+
+    Method fields:
+
+    :param name: preset name
+    :param primitives: primitive names the policy may choose (``None``: all of the env's)
+    :param ltl_encoder: ``"transformer"`` (HyTL, TRAPs), ``"ltl2action"`` (R-GCN) or ``None``
+        (the policy does not see the formula)
+    :param use_waypoints: plan waypoints with the GRU planner and append the current one
+    :param transformer_kwargs: :class:`hytl_sb3.task_representation.LTLTransformer` arguments
+    :param ltl2action_kwargs: :class:`hytl_sb3.ltl2action.LTL2ActionGNN` arguments
+    :param n_waypoints: waypoints per episode (6; 4 for Peg Insertion)
+    :param way_dist: distance (m) at which guidance moves to the next waypoint (0.1)
+    :param planner_hidden_dim: GRU hidden width (64)
+    :param planner_learning_rate: learning rate of the planner
+    :param waypoint_shaping_weight: released-code shaping ``ctrl_r`` weight (0 = off, the paper)
+
+    Learning fields (SB3's names, passed to :class:`hytl_sb3.HybridSAC`):
+
+    :param learning_rate: learning rate of networks and temperatures (MAPLE: 3e-5)
+    :param buffer_size: replay buffer size (1e6)
+    :param learning_starts: random-action env steps (primitive calls) before learning; MAPLE
+        warms up for 30k low-level steps, about 3k primitive calls at ~10 low-level steps each
+    :param batch_size: minibatch size (1024)
+    :param tau: target critic update coefficient (1e-3)
+    :param gamma: discount per primitive call (0.99)
+    :param train_freq: env steps between updates
+    :param gradient_steps: gradient steps per update (MAPLE: 1000 per 3000 low-level steps,
+        about one per primitive call)
+    :param ent_coef: ``"auto"`` or ``"auto_<init>"`` for both temperatures
+    :param discrete_entropy_scales: ``H̄_k = scale · ln K`` before/after the switch (0.97, 0.5;
+        use (0.97, 0.375) for Peg Insertion)
+    :param continuous_entropy_targets: ``H̄_p`` before/after the switch (``None``: ``(0, −P)``)
+    :param entropy_switch_steps: gradient steps before the switch (MAPLE: 200 epochs × 1000)
+    :param net_arch: hidden layers of actor networks and Q-networks
+    :param n_critics: number of Q-networks
+    :param policy_kwargs: further :class:`hytl_sb3.HybridSACPolicy` arguments
+    :param seed: random seed
+    :param verbose: verbosity
+    :param device: torch device
+    :param tensorboard_log: tensorboard folder
+    """
+
+    name: str
+    primitives: tuple[str, ...] | None = None
+    ltl_encoder: str | None = "transformer"
+    use_waypoints: bool = False
+    transformer_kwargs: dict[str, Any] = field(
+        default_factory=lambda: {"d_model": 64, "n_heads": 8, "n_layers": 4, "dim_feedforward": 256}
+    )
+    ltl2action_kwargs: dict[str, Any] = field(
+        default_factory=lambda: {"hidden_dim": 32, "n_message_passing": 8, "output_dim": 32}
+    )
+    n_waypoints: int = 6
+    way_dist: float = 0.1
+    planner_hidden_dim: int = 64
+    planner_learning_rate: float = 3e-4
+    waypoint_shaping_weight: float = 0.0
+    learning_rate: float = 3e-5
+    buffer_size: int = 1_000_000
+    learning_starts: int = 3_000
+    batch_size: int = 1024
+    tau: float = 1e-3
+    gamma: float = 0.99
+    train_freq: int = 1
+    gradient_steps: int = 1
+    ent_coef: str = "auto"
+    discrete_entropy_scales: tuple[float, float] = (0.97, 0.5)
+    continuous_entropy_targets: tuple[float, float] | None = None
+    entropy_switch_steps: int = 200_000
+    net_arch: tuple[int, ...] = (256, 256)
+    n_critics: int = 2
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    seed: int | None = None
+    verbose: int = 0
+    device: str = "auto"
+    tensorboard_log: str | None = None
+
+
+PRESETS: dict[str, MethodPreset] = {
+    "sac": MethodPreset("sac", primitives=("atomic",), ltl_encoder=None),
+    "maple": MethodPreset("maple", ltl_encoder=None),
+    "maple-way": MethodPreset("maple-way", ltl_encoder=None, use_waypoints=True),
+    "maple-ltl2action": MethodPreset("maple-ltl2action", ltl_encoder="ltl2action"),
+    "traps-tf-ltl": MethodPreset("traps-tf-ltl", ltl_encoder="transformer"),
+    "hytl": MethodPreset("hytl", ltl_encoder="transformer", use_waypoints=True),
+}
+
+
+def get_preset(preset: str | MethodPreset, **overrides: Any) -> MethodPreset:
+    """The preset of that name (or the given one) with fields replaced by ``overrides``.
+
+    :raises ValueError: unknown preset name or field, with the valid ones
+    """
+    if isinstance(preset, str):
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
+        preset = PRESETS[preset]
+    valid = {f.name for f in dataclasses.fields(MethodPreset)} - {"name"}
+    unknown = sorted(set(overrides) - valid)
+    if unknown:
+        raise ValueError(f"unknown preset field(s) {unknown}; valid fields: {', '.join(sorted(valid))}")
+    return dataclasses.replace(preset, **overrides)
+
+
+def _env_attr(env: gymnasium.Env | VecEnv, name: str) -> Any:
+    if isinstance(env, VecEnv):
+        return env.get_attr(name, indices=[0])[0]
+    return env.get_wrapper_attr(name)
+
+
+def token_arities(vocabulary: Any) -> list[int]:
+    """Arity of every token id of a vocabulary (0 for pad, propositions and constants).
+
+    Uses ``vocabulary.arities`` (:class:`hytl_envs.ltl.Vocabulary`) or ``vocabulary.arity(token_id)``, else the token names
+    (``vocabulary.tokens`` / ``vocabulary.token_names``) and :data:`OPERATOR_ARITY`.
+    """
+    size = len(vocabulary)
+    if hasattr(vocabulary, "arities"):  # hytl_envs.ltl.Vocabulary
+        return [int(arity) for arity in vocabulary.arities]
+    if hasattr(vocabulary, "arity"):
+        return [int(vocabulary.arity(token_id)) for token_id in range(size)]
+    for attribute in ("tokens", "token_names", "id_to_token"):
+        names = getattr(vocabulary, attribute, None)
+        if names is not None:
+            return [OPERATOR_ARITY.get(str(names[token_id]).lower(), 0) for token_id in range(size)]
+    raise ValueError("cannot tell the token arities of this vocabulary (need .arity(id) or .tokens)")
+
+
+def flatten_env(env: gymnasium.Env, primitives: Sequence[str] | None) -> gymnasium.Env:
+    """Wrap a Tuple-action HyTL env in ``FlattenHybridAction`` (restricted to ``primitives`` if it can)."""
+    from hytl_envs.wrappers import FlattenHybridAction
+
+    if primitives is None:
+        return FlattenHybridAction(env)
+    try:
+        return FlattenHybridAction(env, primitives=tuple(primitives))
+    except TypeError:  # a wrapper without restriction: HybridSAC masks the others
+        return FlattenHybridAction(env)
+
+
+def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **overrides: Any) -> HybridSAC:
+    """Build the HybridSAC model of a preset.
+
+    :param preset: a name of :data:`PRESETS` or a :class:`MethodPreset`
+    :param env: an env id, an env with the Tuple hybrid action (wrapped in
+        ``FlattenHybridAction`` here), one already flattened, or a VecEnv of flattened envs
+    :param overrides: preset fields, SB3's argument names included (``learning_rate``,
+        ``batch_size``, ``learning_starts``, ``seed``, ...)
+    :return: the model, ready to ``learn``
+    """
+    config = get_preset(preset, **overrides)
+    if isinstance(env, str):
+        import hytl_envs  # noqa: F401  (registers the ids)
+
+        env = gymnasium.make(env)
+    if not isinstance(env, VecEnv) and isinstance(env.action_space, spaces.Tuple):
+        env = flatten_env(env, config.primitives)
+
+    names = tuple(_env_attr(env, "primitive_names"))
+    try:
+        num_primitives = int(_env_attr(env, "num_primitives"))
+    except AttributeError:
+        num_primitives = len(names)
+    allowed = None
+    if config.primitives is not None:
+        missing = [p for p in config.primitives if p not in names]
+        if missing:
+            raise ValueError(f"env has no primitive(s) {missing}; it has {names}")
+        if set(names[:num_primitives]) != set(config.primitives):
+            allowed = [names.index(p) for p in config.primitives]
+
+    extractor_kwargs: dict[str, Any] = {"ltl_encoder": config.ltl_encoder}
+    if config.ltl_encoder == "transformer":
+        extractor_kwargs["ltl_encoder_kwargs"] = dict(config.transformer_kwargs)
+    elif config.ltl_encoder == "ltl2action":
+        vocabulary = _env_attr(env, "vocabulary")
+        extractor_kwargs["ltl_encoder_kwargs"] = {
+            **config.ltl2action_kwargs,
+            "token_arity": token_arities(vocabulary),
+        }
+    policy_kwargs = {
+        "net_arch": list(config.net_arch),
+        "n_critics": config.n_critics,
+        "features_extractor_kwargs": extractor_kwargs,
+        "planner_kwargs": {"n_waypoints": config.n_waypoints, "hidden_dim": config.planner_hidden_dim},
+        "planner_learning_rate": config.planner_learning_rate,
+        **config.policy_kwargs,
+    }
+    return HybridSAC(
+        "MultiInputPolicy",
+        env,
+        learning_rate=config.learning_rate,
+        buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts,
+        batch_size=config.batch_size,
+        tau=config.tau,
+        gamma=config.gamma,
+        train_freq=config.train_freq,
+        gradient_steps=config.gradient_steps,
+        ent_coef=config.ent_coef,
+        num_primitives=num_primitives,
+        allowed_primitives=allowed,
+        discrete_entropy_scales=config.discrete_entropy_scales,
+        continuous_entropy_targets=config.continuous_entropy_targets,
+        entropy_switch_steps=config.entropy_switch_steps,
+        use_waypoints=config.use_waypoints,
+        way_dist=config.way_dist,
+        waypoint_shaping_weight=config.waypoint_shaping_weight,
+        policy_kwargs=policy_kwargs,
+        seed=config.seed,
+        verbose=config.verbose,
+        device=config.device,
+        tensorboard_log=config.tensorboard_log,
+    )
+
+
+__all__ = ["OPERATOR_ARITY", "PRESETS", "MethodPreset", "get_preset", "make_model", "token_arities"]

@@ -1,0 +1,136 @@
+"""Benchmark: gradient steps/s of the ``hytl`` preset vs plain SB3 SAC, and replay memory for 1e6.
+
+Both models train from replay buffers filled with the same synthetic transitions shaped like
+HyTL-Lift-v0's (Dict ``state`` (21,) float32 + ``ltl`` (32,) int16 token ids of a few distinct
+formulas + the current ``waypoint``; 13-d flattened hybrid action), with the same network widths
+(256×256) and batch size (1024, MAPLE's). Plain SAC is SB3's ``SAC("MultiInputPolicy")``, which
+flattens the token ids into its MLP input. Rounds alternate between the two models and the
+median is reported, since the machine's speed drifts (performance.md: compare as ratios).
+
+Usage::
+
+    python scripts/bench_train.py [--steps 100] [--rounds 3] [--batch-size 1024] [--threads 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.logger import configure
+
+from hytl_sb3.presets import make_model
+
+STATE_DIM, MAX_LEN, VOCAB_SIZE, ACTION_DIM = 21, 32, 11, 13
+PRIMITIVES = ("atomic", "reach", "grasp", "push", "release")
+#: Lift's progressed formulas: F(cube_grasped & F cube_lifted), F cube_lifted, True (prefix ids).
+FORMULAS = ((3, 5, 9, 3, 10), (3, 10), (7,))
+
+
+class LiftShapedEnv(gymnasium.Env):
+    """Spaces of HyTL-Lift-v0 after FlattenHybridAction (no simulation: the buffer is synthetic)."""
+
+    primitive_names = PRIMITIVES
+
+    def __init__(self, with_waypoint: bool = False) -> None:
+        keys: dict[str, spaces.Space] = {
+            "state": spaces.Box(-10.0, 10.0, (STATE_DIM,), np.float32),
+            "ltl": spaces.Box(0, VOCAB_SIZE - 1, (MAX_LEN,), np.int16),
+        }
+        if with_waypoint:
+            keys["waypoint"] = spaces.Box(-np.inf, np.inf, (3,), np.float32)
+        self.observation_space = spaces.Dict(keys)
+        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        return self.observation_space.sample(), {}
+
+    def step(self, action: np.ndarray):
+        return self.observation_space.sample(), 0.0, True, False, {}
+
+
+def fill(buffer: DictReplayBuffer, size: int, rng: np.random.Generator) -> None:
+    """Fill a replay buffer with ``size`` synthetic Lift-shaped transitions."""
+    formulas = np.zeros((len(FORMULAS), MAX_LEN), np.int16)
+    for index, formula in enumerate(FORMULAS):
+        formulas[index, : len(formula)] = formula
+    for observations in (buffer.observations, buffer.next_observations):
+        observations["state"][:size] = rng.normal(size=(size, 1, STATE_DIM))
+        observations["ltl"][:size] = formulas[rng.integers(len(FORMULAS), size=(size, 1))]
+        if "waypoint" in observations:
+            observations["waypoint"][:size] = rng.normal(scale=0.2, size=(size, 1, 3))
+    buffer.actions[:size] = rng.uniform(-1, 1, size=(size, 1, ACTION_DIM))
+    buffer.rewards[:size] = rng.normal(size=(size, 1))
+    buffer.dones[:size] = rng.random((size, 1)) < 0.02
+    buffer.pos = size
+
+
+def replay_bytes(buffer: DictReplayBuffer) -> int:
+    """Bytes of every array a DictReplayBuffer holds."""
+    arrays = [*buffer.observations.values(), *buffer.next_observations.values()]
+    arrays += [buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
+    return sum(array.nbytes for array in arrays)
+
+
+def steps_per_second(model: Any, steps: int, batch_size: int) -> float:
+    start = time.perf_counter()
+    model.train(gradient_steps=steps, batch_size=batch_size)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=100, help="gradient steps per round and model")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--batch-size", type=int, default=1024)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (the machine has 2 cores)")
+    parser.add_argument(
+        "--transitions", type=int, default=20_000, help="synthetic transitions in each buffer"
+    )
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+    rng = np.random.default_rng(0)
+
+    hytl = make_model(
+        "hytl", LiftShapedEnv(), buffer_size=args.transitions, batch_size=args.batch_size, seed=0
+    )
+    sac = SAC(
+        "MultiInputPolicy",
+        LiftShapedEnv(with_waypoint=True),  # the same observations the hytl critic sees
+        buffer_size=args.transitions,
+        batch_size=args.batch_size,
+        policy_kwargs={"net_arch": [256, 256]},
+        seed=0,
+    )
+    for model in (hytl, sac):
+        model.set_logger(configure(None, []))
+        fill(model.replay_buffer, args.transitions, rng)
+        model.train(gradient_steps=5, batch_size=args.batch_size)  # warm-up
+
+    rates: dict[str, list[float]] = {"hytl": [], "sac": []}
+    for _ in range(args.rounds):
+        rates["hytl"].append(steps_per_second(hytl, args.steps, args.batch_size))
+        rates["sac"].append(steps_per_second(sac, args.steps, args.batch_size))
+    hytl_rate, sac_rate = (float(np.median(rates[name])) for name in ("hytl", "sac"))
+
+    million = DictReplayBuffer(1_000_000, hytl.policy.observation_space, hytl.action_space, device="cpu")
+    memory_gb = replay_bytes(million) / 1e9  # np.zeros is lazy: nothing is touched here
+    print(f"torch threads {args.threads}, batch {args.batch_size}, 256x256 networks")
+    print(f"hytl preset     : {hytl_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['hytl'], 1)})")
+    print(f"plain SB3 SAC   : {sac_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['sac'], 1)})")
+    print(f"ratio hytl/sac  : {hytl_rate / sac_rate:.2f}  (target >= 0.8)")
+    print(
+        f"replay buffer, 1e6 transitions (hytl obs: state f32, ltl int16, waypoint f32): {memory_gb:.3f} GB"
+    )
+
+
+if __name__ == "__main__":
+    main()

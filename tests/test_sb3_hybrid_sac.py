@@ -1,0 +1,264 @@
+"""Tests of HybridSAC on the fake hybrid LTL env: learning, save/load, determinism, logging, planner."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+from test_sb3_fake_env import OPTIMAL_RETURN, FakeHybridLTLEnv, make_fake_env
+
+from hytl_sb3 import HybridSAC
+from hytl_sb3.presets import make_model
+from hytl_sb3.waypoint_planning import WaypointGuidance
+
+#: Small networks and fast learning for the fake env (the presets keep MAPLE's defaults).
+FAST = {
+    "learning_rate": 1e-3,
+    "batch_size": 64,
+    "learning_starts": 200,
+    "buffer_size": 10_000,
+    "tau": 0.01,
+    "net_arch": (64, 64),
+    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
+    "ltl2action_kwargs": {"hidden_dim": 16, "n_message_passing": 2, "output_dim": 16},
+    "n_waypoints": 3,
+}
+LEARNING_STEPS = 1_200
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Small networks run faster on one thread, and much faster on a loaded 2-core machine."""
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(threads)
+
+
+def evaluate(model: HybridSAC, episodes: int = 100) -> dict[str, float]:
+    """Deterministic return, primitive accuracy and parameter score on fresh fake episodes."""
+    env = FakeHybridLTLEnv()
+    returns, correct, parameter_scores = [], [], []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=10_000 + episode)
+        action, _ = model.predict(observation, deterministic=True)
+        _, reward, _, _, info = env.step(action)
+        returns.append(reward)
+        correct.append(info["primitive_correct"])
+        parameter_scores.append(reward - float(info["primitive_correct"]))
+    return {
+        "return": float(np.mean(returns)),
+        "primitive_accuracy": float(np.mean(correct)),
+        "parameter_score": float(np.mean(parameter_scores)),
+    }
+
+
+def train(preset: str, steps: int = LEARNING_STEPS, seed: int = 0, **overrides: Any) -> HybridSAC:
+    model = make_model(preset, FakeHybridLTLEnv(), seed=seed, **{**FAST, **overrides})
+    model.set_logger(configure(None, []))
+    return model.learn(steps)
+
+
+@pytest.fixture(scope="module")
+def trained_hytl() -> tuple[HybridSAC, dict[str, th.Tensor]]:
+    model = make_model("hytl", FakeHybridLTLEnv(), seed=0, **FAST)
+    model.set_logger(configure(None, []))
+    initial_encoder = {
+        k: v.clone() for k, v in model.policy.features_extractor.ltl_encoder.state_dict().items()
+    }
+    th.set_num_threads(1)
+    model.learn(LEARNING_STEPS)
+    return model, initial_encoder
+
+
+def test_hytl_learns_formula_dependent_primitive_and_state_dependent_parameter(trained_hytl) -> None:
+    scores = evaluate(trained_hytl[0])
+    assert scores["primitive_accuracy"] >= 0.95, scores
+    assert scores["return"] >= OPTIMAL_RETURN - 0.15, scores
+
+
+def test_traps_learns_the_fake_task() -> None:
+    scores = evaluate(train("traps-tf-ltl"))
+    assert scores["primitive_accuracy"] >= 0.95, scores
+    assert scores["return"] >= OPTIMAL_RETURN - 0.15, scores
+
+
+def test_maple_without_the_formula_stays_at_chance_on_the_primitive() -> None:
+    scores = evaluate(train("maple"))
+    assert scores["primitive_accuracy"] <= 0.65, scores  # chance is 0.5: the formula is invisible
+    assert scores["parameter_score"] >= 0.85, scores  # the state-dependent part is learned
+
+
+def test_encoder_weights_change_during_training(trained_hytl) -> None:
+    model, initial = trained_hytl
+    final = model.policy.features_extractor.ltl_encoder.state_dict()
+    changed = [name for name in initial if not th.equal(initial[name], final[name])]
+    assert "token_embedding.weight" in changed and any(name.startswith("blocks.") for name in changed)
+
+
+def test_train_keys_are_logged(trained_hytl) -> None:
+    model, _ = trained_hytl
+    logged = set(model.logger.name_to_value)
+    expected = {
+        "train/critic_loss",
+        "train/actor_loss",
+        "train/ent_coef_discrete",
+        "train/ent_coef_continuous",
+        "train/ent_coef_discrete_loss",
+        "train/ent_coef_continuous_loss",
+        "train/target_entropy_discrete",
+        "train/target_entropy_continuous",
+        "train/planner_loss",
+        "train/planner_return_baseline",
+    }
+    assert expected <= logged, expected - logged
+
+
+def test_replay_stores_the_current_waypoint(trained_hytl) -> None:
+    model, _ = trained_hytl
+    buffer = model.replay_buffer
+    stored = buffer.observations["waypoint"][: buffer.pos, 0]
+    assert stored.shape == (buffer.pos, 3) and np.isfinite(stored).all()
+    assert np.abs(stored).sum() > 0 and model.last_waypoints.shape == (1, 3, 3)
+
+
+def test_save_load_round_trip_predicts_the_same(trained_hytl, tmp_path: Path) -> None:
+    model, _ = trained_hytl
+    env = FakeHybridLTLEnv()
+    observations = [env.reset(seed=seed)[0] for seed in range(20)]
+    batch = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+    expected, _ = model.predict(batch, deterministic=True)
+    path = tmp_path / "hytl.zip"
+    model.save(path)
+
+    loaded = HybridSAC.load(path)
+    actions, _ = loaded.predict(batch, deterministic=True)
+    np.testing.assert_array_equal(actions, expected)
+    assert th.equal(loaded.log_ent_coef_discrete, model.log_ent_coef_discrete)
+    assert th.equal(loaded.log_ent_coef_continuous, model.log_ent_coef_continuous)
+    for name, value in model.policy.planner.state_dict().items():
+        assert th.equal(loaded.policy.planner.state_dict()[name], value)
+    assert loaded.policy.planner_optimizer.state_dict()["state"]  # Adam moments restored
+    assert loaded.ent_coef_optimizer.state_dict()["state"]
+
+    np.savez(tmp_path / "batch.npz", **batch)
+    script = textwrap.dedent(
+        f"""
+        import numpy as np, torch
+        from hytl_sb3 import HybridSAC
+        data = np.load({str(tmp_path / "batch.npz")!r})
+        model = HybridSAC.load({str(path)!r})
+        actions, _ = model.predict({{k: data[k] for k in data.files}}, deterministic=True)
+        np.save({str(tmp_path / "fresh.npy")!r}, actions)
+        """
+    )
+    subprocess.run([sys.executable, "-c", script], check=True, cwd=Path(__file__).parent)
+    np.testing.assert_array_equal(np.load(tmp_path / "fresh.npy"), expected)
+
+
+def test_same_seed_same_result() -> None:
+    def run() -> np.ndarray:
+        model = train("hytl", steps=120, seed=3, learning_starts=60)
+        return th.nn.utils.parameters_to_vector(model.policy.parameters()).detach().numpy()
+
+    np.testing.assert_array_equal(run(), run())
+
+
+def test_vec_envs_evaluate_policy_and_callbacks() -> None:
+    class CountSteps(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls = 0
+
+        def _on_step(self) -> bool:
+            self.calls += 1
+            return True
+
+    for vec_env in (DummyVecEnv([make_fake_env] * 2), SubprocVecEnv([make_fake_env] * 2)):
+        model = make_model("hytl", vec_env, seed=0, **{**FAST, "learning_starts": 20})
+        callback = CountSteps()
+        model.learn(80, callback=callback)
+        assert callback.calls == 40 and model.num_timesteps == 80
+        mean_return, _ = evaluate_policy(model, vec_env, n_eval_episodes=6, deterministic=True)
+        assert np.isfinite(mean_return)
+        vec_env.close()
+
+
+def test_sac_preset_only_uses_the_atomic_primitive() -> None:
+    model = train("sac", steps=150, learning_starts=50)
+    env = FakeHybridLTLEnv()
+    observations = [env.reset(seed=seed)[0] for seed in range(30)]
+    batch = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+    actions, _ = model.predict(batch)
+    assert (actions[:, :5].argmax(axis=1) == 0).all()
+    stored = model.replay_buffer.actions[: model.replay_buffer.pos, 0, :5]
+    assert (stored.argmax(axis=1) == 0).all()  # warm-up actions too
+    assert model.target_entropies()[0] == 0.0  # one allowed primitive: no discrete entropy
+
+
+def test_entropy_targets_follow_maples_schedule() -> None:
+    model = make_model("hytl", FakeHybridLTLEnv(), entropy_switch_steps=10, **FAST)
+    assert model.target_entropies() == pytest.approx((0.97 * np.log(5), 0.0))
+    model._n_updates = 10
+    assert model.target_entropies() == pytest.approx((0.5 * np.log(5), -8.0))
+
+
+def test_planner_reinforce_moves_waypoints_towards_higher_return() -> None:
+    model = make_model("hytl", FakeHybridLTLEnv(), seed=0, **{**FAST, "planner_learning_rate": 3e-3})
+    model.set_logger(configure(None, []))
+    env = FakeHybridLTLEnv()
+    observations = [env.reset(seed=seed)[0] for seed in range(32)]
+    batch = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+    target = np.array([0.3, -0.2, 0.25], dtype=np.float32)
+
+    def distance() -> float:
+        plans, _ = model.plan_waypoints(batch, deterministic=True)
+        return float(np.linalg.norm(plans[:, 0] - target, axis=1).mean())
+
+    before = distance()
+    for _ in range(60):
+        plans, _ = model.plan_waypoints(batch)
+        for index, plan in enumerate(plans):
+            record = model._plan_record(batch, index, plan)
+            record["return"] = -float(np.linalg.norm(plan[0] - target))
+            model._finished_plans.append(record)
+        assert model._train_planner() is not None
+    assert distance() < 0.5 * before
+
+
+def test_waypoint_guidance_moves_on_within_way_dist() -> None:
+    plans = np.array([[[0.0, 0.0, 0.1], [0.0, 0.0, 0.5], [0.0, 0.0, 0.9]]], dtype=np.float32)
+    guidance = WaypointGuidance(plans, way_dist=0.1)
+    guidance.advance(np.zeros((1, 3), np.float32))  # 0.1 away: not within
+    assert guidance.index[0] == 0
+    guidance.advance(np.array([[0.0, 0.0, 0.45]], np.float32))  # past w_1? no: needs w_1 first
+    assert guidance.index[0] == 0
+    guidance.advance(np.array([[0.0, 0.0, 0.12]], np.float32))
+    assert guidance.index[0] == 1
+    guidance.advance(np.array([[0.0, 0.0, 0.52]], np.float32))
+    guidance.advance(np.array([[0.0, 0.0, 0.9]], np.float32))
+    assert guidance.index[0] == 2  # the last waypoint stays current
+    np.testing.assert_array_equal(guidance.current(), plans[:, 2])
+
+
+def test_predict_carries_waypoint_plans_as_state() -> None:
+    model = make_model("hytl", FakeHybridLTLEnv(), seed=0, **FAST)
+    env = FakeHybridLTLEnv()
+    observation, _ = env.reset(seed=0)
+    action, state = model.predict(observation, deterministic=True)
+    assert action.shape == (13,) and state[0].shape == (1, 3, 3)
+    again, next_state = model.predict(
+        observation, state=state, episode_start=np.zeros(1, bool), deterministic=True
+    )
+    np.testing.assert_array_equal(next_state[0], state[0])  # same episode: same plan
+    np.testing.assert_array_equal(again, action)

@@ -1,0 +1,104 @@
+"""Tests of the method presets and ``make_model``; a short run of every preset on HyTL-Lift-v0."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch as th
+from test_sb3_fake_env import TOKEN_ARITY, FakeHybridLTLEnv, FakeVocabulary
+
+from hytl_sb3.ltl2action import LTL2ActionGNN
+from hytl_sb3.presets import PRESETS, MethodPreset, get_preset, make_model, token_arities
+from hytl_sb3.task_representation import LTLTransformer
+
+TINY = {
+    "batch_size": 32,
+    "learning_starts": 20,
+    "buffer_size": 1_000,
+    "net_arch": (32, 32),
+    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
+}
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(threads)
+
+
+def test_the_six_methods_are_documented_dataclasses() -> None:
+    assert list(PRESETS) == ["sac", "maple", "maple-way", "maple-ltl2action", "traps-tf-ltl", "hytl"]
+    table = {name: (p.primitives, p.ltl_encoder, p.use_waypoints) for name, p in PRESETS.items()}
+    assert table == {
+        "sac": (("atomic",), None, False),
+        "maple": (None, None, False),
+        "maple-way": (None, None, True),
+        "maple-ltl2action": (None, "ltl2action", False),
+        "traps-tf-ltl": (None, "transformer", False),
+        "hytl": (None, "transformer", True),
+    }
+    assert dataclasses.is_dataclass(MethodPreset) and MethodPreset.__doc__
+    hytl = PRESETS["hytl"]
+    assert (hytl.learning_rate, hytl.batch_size, hytl.tau, hytl.net_arch) == (3e-5, 1024, 1e-3, (256, 256))
+
+
+def test_make_model_builds_each_preset_with_overrides() -> None:
+    for name in PRESETS:
+        model = make_model(name, FakeHybridLTLEnv(), seed=1, **TINY)
+        extractor = model.policy.features_extractor
+        assert model.batch_size == 32 and model.learning_starts == 20 and model.seed == 1
+        assert model.use_waypoints == PRESETS[name].use_waypoints
+        assert (model.policy.planner is not None) == PRESETS[name].use_waypoints
+        encoder = {None: type(None), "transformer": LTLTransformer, "ltl2action": LTL2ActionGNN}
+        assert isinstance(extractor.ltl_encoder, encoder[PRESETS[name].ltl_encoder])
+
+
+def test_unknown_preset_or_field_lists_the_valid_ones() -> None:
+    with pytest.raises(ValueError, match="valid presets: sac, maple"):
+        get_preset("dqn")
+    with pytest.raises(ValueError, match=r"valid fields: .*batch_size"):
+        make_model("hytl", FakeHybridLTLEnv(), batchsize=3)
+
+
+def test_token_arities_from_vocabulary() -> None:
+    assert token_arities(FakeVocabulary()) == list(TOKEN_ARITY)
+
+    class NamedVocabulary:
+        tokens = ("<pad>", "eventually", "and", "a")
+
+        def __len__(self) -> int:
+            return 4
+
+    assert token_arities(NamedVocabulary()) == [0, 1, 2, 0]
+
+
+def _lift_env():
+    pytest.importorskip("robosuite")
+    hytl_envs = pytest.importorskip("hytl_envs")
+    pytest.importorskip("hytl_envs.wrappers")
+    import gymnasium
+
+    del hytl_envs
+    try:
+        return gymnasium.make("HyTL-Lift-v0")
+    except (gymnasium.error.Error, ImportError, ModuleNotFoundError) as error:
+        pytest.skip(f"HyTL-Lift-v0 is not available yet: {error}")
+
+
+@pytest.mark.parametrize("preset", list(PRESETS))
+def test_short_run_of_every_preset_on_lift(preset: str) -> None:
+    env = _lift_env()
+    model = make_model(preset, env, seed=0, **{**TINY, "learning_starts": 8})
+    model.learn(16)
+    assert model.num_timesteps == 16 and model._n_updates > 0
+    observation, _ = env.reset(seed=1)
+    action, _ = model.predict(observation, deterministic=True)
+    assert model.action_space.contains(action.astype(np.float32))
+    if PRESETS[preset].primitives == ("atomic",):
+        names = list(model.env.get_attr("primitive_names")[0])
+        assert names[int(np.argmax(action[: model.num_primitives]))] == "atomic"
+    env.close()
