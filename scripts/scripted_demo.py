@@ -1,0 +1,78 @@
+"""Run the scripted solution of every HyTL task and print its success rate.
+
+The policies (:func:`hytl_envs.scripted.make_policy`) read only the env's public interface.
+Seeds 0-9 were used to write them; the default seeds 100-109 are unseen.
+
+Usage::
+
+    python scripts/scripted_demo.py                          # every task, seeds 100-109
+    python scripts/scripted_demo.py --tasks HyTL-Cleanup-v0 --ltl "F(spam_in_bin & F jello_pushed)"
+    MUJOCO_GL=egl python scripts/scripted_demo.py --tasks HyTL-Stack-v0 --episodes 1 --video stack.gif
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium
+import numpy as np
+
+import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.registration import ENV_IDS
+from hytl_envs.scripted import make_policy
+
+
+def run(env_id: str, seeds: range, ltl: str | None, video: str | None) -> tuple[float, float, float]:
+    """Success rate, mean low-level steps and seconds per episode of the scripted policy."""
+    kwargs = {"seed": seeds.start} if ltl is None else {"seed": seeds.start, "ltl": ltl}
+    if video:
+        kwargs["render_mode"] = "rgb_array"
+    env = gymnasium.make(env_id, **kwargs)
+    policy = make_policy(env)
+    successes, steps, frames = [], [], []
+    start = time.perf_counter()
+    for seed in seeds:
+        obs, info = env.reset(seed=seed)
+        if video:
+            frames.append(env.render())
+        while True:
+            obs, _, terminated, truncated, info = env.step(policy(obs))
+            if video:
+                frames.append(env.render())
+            if terminated or truncated:
+                break
+        successes.append(info["is_success"])
+        steps.append(info["episode_low_level_steps"])
+        print(
+            f"  {env_id} seed {seed}: {'success' if info['is_success'] else 'failure'} "
+            f"in {info['episode_low_level_steps']} low-level steps, formula left: {info['ltl']}"
+        )
+    elapsed = (time.perf_counter() - start) / len(seeds)
+    env.close()
+    if video:
+        import imageio.v2 as imageio  # only needed to save a video
+
+        imageio.mimsave(video, frames, duration=0.1)
+    return float(np.mean(successes)), float(np.mean(steps)), elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="*", default=list(ENV_IDS), help="HyTL ids to run")
+    parser.add_argument("--first-seed", type=int, default=100)
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--ltl", default=None, help="a custom formula (for a single task)")
+    parser.add_argument("--video", default=None, help="save the episodes' frames to this file (one task)")
+    args = parser.parse_args()
+
+    seeds = range(args.first_seed, args.first_seed + args.episodes)
+    rows = [(env_id, *run(env_id, seeds, args.ltl, args.video)) for env_id in args.tasks]
+    print(f"\nscripted policy, seeds {seeds.start}-{seeds.stop - 1}")
+    print(f"{'task':<22}{'success':>9}{'low-level steps':>17}{'s/episode':>11}")
+    for env_id, rate, steps, seconds in rows:
+        print(f"{env_id:<22}{rate:>8.0%}{steps:>17.1f}{seconds:>11.2f}")
+
+
+if __name__ == "__main__":
+    main()
