@@ -57,26 +57,37 @@ def controller_config(robot: str = "Panda") -> dict[str, Any]:
 class RobosuiteArm:
     """The :class:`hytl_envs.primitives.Arm` of a single-arm robosuite env.
 
-    :meth:`step` is the one place where a low-level control step is taken. It runs robosuite's
-    own substep loop (``BaseEnv.step``: ``step1``, the robot's controllers, ``step2``, once per
-    MuJoCo substep) but skips what robosuite also does at every control step and the HyTL env
-    reads only once per primitive call: the observables, the reward and the done flag. The
-    physics is identical to robosuite's ``env.step`` (a test checks it); ``use_env_step=True``
-    calls ``env.step`` itself.
+    :meth:`step` is the one place where a low-level control step is taken. By default it runs
+    :class:`hytl_envs.simulation.FastController`: the 50 MuJoCo substeps of a control step in one
+    compiled function with exactly the physics of robosuite's ``env.step`` (the same OSC_POSE
+    maths, gripper actuation and call sequence; tests compare joint positions), and none of the
+    observables, reward or done flag robosuite also computes at every control step: the HyTL env
+    reads the simulator state once per primitive call. ``fast=False`` calls robosuite's
+    ``env.step`` itself.
 
     Args:
         sim_env: the robosuite env.
-        use_env_step: take each control step with robosuite's ``env.step``.
+        fast: take control steps with the compiled loop (else with robosuite's ``env.step``).
     """
 
-    def __init__(self, sim_env: Any, use_env_step: bool = False) -> None:
+    def __init__(self, sim_env: Any, fast: bool = True) -> None:
+        from hytl_envs.simulation import FastController
+
         self._sim_env = sim_env
         self._robot = sim_env.robots[0]
         self._arm_name = self._robot.arms[0]
         self._site_id = self._robot.eef_site_id[self._arm_name]
         self._action = np.zeros(self._robot.action_dim)
-        self._substeps = int(sim_env.control_timestep / sim_env.model_timestep)
-        self.use_env_step = use_env_step
+        self._controller = FastController(sim_env, fast=fast)
+
+    @property
+    def fast(self) -> bool:
+        """Whether control steps run in the compiled loop (``False``: robosuite's ``env.step``)."""
+        return self._controller.fast
+
+    @fast.setter
+    def fast(self, value: bool) -> None:
+        self._controller.fast = bool(value)
 
     @property
     def _data(self) -> Any:
@@ -93,23 +104,7 @@ class RobosuiteArm:
         action[0:3] = goal_pos
         action[3:6] = primitives.top_down_rotvec(goal_yaw)
         action[6] = gripper
-        sim_env = self._sim_env
-        if self.use_env_step:
-            sim_env.step(action)
-            return
-        sim, robot, lite = sim_env.sim, self._robot, sim_env.lite_physics
-        sim_env.timestep += 1
-        for substep in range(self._substeps):
-            if lite:
-                sim.step1()
-            else:
-                sim.forward()
-            robot.control(action, policy_step=substep == 0)
-            if lite:
-                sim.step2()
-            else:
-                sim.step()
-        sim_env.cur_time += sim_env.control_timestep
+        self._controller.step(action)
 
 
 class HyTLEnv(gymnasium.Env):
@@ -149,6 +144,9 @@ class HyTLEnv(gymnasium.Env):
             (1 - affordance)`` (MAPLE: 15).
         render_camera: camera rendered by :meth:`render`.
         render_size: ``(height, width)`` of rendered frames.
+        fast: execute primitives with the compiled low-level loop
+            (:class:`hytl_envs.simulation.FastController`, the same physics as robosuite's
+            ``env.step`` several times faster); ``False`` steps with robosuite's ``env.step``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -176,6 +174,7 @@ class HyTLEnv(gymnasium.Env):
         affordance_penalty: float = 15.0,
         render_camera: str = "frontview",
         render_size: tuple[int, int] = (256, 256),
+        fast: bool = True,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
@@ -212,7 +211,7 @@ class HyTLEnv(gymnasium.Env):
         # robosuite's observables would otherwise be sampled at every control step.
         for name in list(self._sim_env._observables):
             self._sim_env.modify_observable(name, "enabled", False)
-        self._arm = RobosuiteArm(self._sim_env)
+        self._arm = RobosuiteArm(self._sim_env, fast=fast)
         self._pending_seed = seed
 
         state_dim = ROBOT_STATE_DIM + self._object_state().shape[0]

@@ -5,7 +5,9 @@ For each task, in one process:
 - HyTL env executing random primitives (``action_space.sample()``), counting the low-level
   control steps the primitives report;
 - stock robosuite of the same task with the same controller (OSC_POSE, absolute world-frame
-  goals) and control frequency, stepping random actions with its default observables;
+  goals) and control frequency, stepping random actions with its default observables
+  (Cleanup and Peg Insertion, which robosuite 1.5 lacks: the HyTL robosuite model, stepped
+  by robosuite's own ``env.step`` with its observables);
 - reset time of both (stock with ``hard_reset=False`` as the HyTL env, and with robosuite's
   default ``hard_reset=True``).
 
@@ -13,7 +15,7 @@ Both sides are warmed up first (robosuite's numba kernels compile on first use).
 
 Usage::
 
-    python scripts/bench_env.py                  # every task with a stock counterpart
+    python scripts/bench_env.py                  # all five tasks
     python scripts/bench_env.py --steps 1000 --tasks HyTL-Lift-v0
 """
 
@@ -31,26 +33,64 @@ import hytl_envs  # noqa: F401  (registers the ids)
 from hytl_envs.core import controller_config
 
 
+def robosuite_kwargs(hard_reset: bool) -> dict[str, Any]:
+    """The settings the HyTL envs run robosuite with (robosuite's own stepping and observables)."""
+    return {
+        "robots": "Panda",
+        "controller_configs": controller_config("Panda"),
+        "use_camera_obs": False,
+        "has_renderer": False,
+        "has_offscreen_renderer": False,
+        "reward_shaping": True,
+        "reward_scale": 5.0,
+        "control_freq": 10,
+        "ignore_done": True,
+        "hard_reset": hard_reset,
+        "seed": 0,
+    }
+
+
 def stock_lift(hard_reset: bool) -> Any:
     from robosuite.environments.manipulation.lift import Lift
 
-    return Lift(
-        robots="Panda",
-        controller_configs=controller_config("Panda"),
-        use_camera_obs=False,
-        has_renderer=False,
-        has_offscreen_renderer=False,
-        reward_shaping=True,
-        reward_scale=5.0,
-        control_freq=10,
-        ignore_done=True,
-        hard_reset=hard_reset,
-        seed=0,
-    )
+    return Lift(**robosuite_kwargs(hard_reset))
 
 
-#: HyTL id -> factory of the stock robosuite env it is compared with.
-STOCK: dict[str, Callable[[bool], Any]] = {"HyTL-Lift-v0": stock_lift}
+def stock_stack(hard_reset: bool) -> Any:
+    from robosuite.environments.manipulation.stack import Stack
+
+    return Stack(**robosuite_kwargs(hard_reset))
+
+
+def stock_nut_assembly(hard_reset: bool) -> Any:
+    from robosuite.environments.manipulation.nut_assembly import NutAssemblyRound
+
+    return NutAssemblyRound(**robosuite_kwargs(hard_reset))
+
+
+def hytl_cleanup_model(hard_reset: bool) -> Any:
+    # robosuite 1.5 has no Cleanup: robosuite's own env.step on the HyTL model stands in.
+    from hytl_envs.tasks.models import HyTLCleanupTask
+
+    return HyTLCleanupTask(**robosuite_kwargs(hard_reset))
+
+
+def hytl_peg_insertion_model(hard_reset: bool) -> Any:
+    # robosuite 1.5 has only the two-arm peg-in-hole: robosuite's own env.step on the HyTL model.
+    from hytl_envs.tasks.models import HyTLPegInsertionTask
+
+    return HyTLPegInsertionTask(**robosuite_kwargs(hard_reset))
+
+
+#: HyTL id -> factory of the stock robosuite env it is compared with (for the two tasks that
+#: robosuite 1.5 lacks, the HyTL robosuite model stepped by robosuite's own ``env.step``).
+STOCK: dict[str, Callable[[bool], Any]] = {
+    "HyTL-Lift-v0": stock_lift,
+    "HyTL-Stack-v0": stock_stack,
+    "HyTL-NutAssembly-v0": stock_nut_assembly,
+    "HyTL-Cleanup-v0": hytl_cleanup_model,
+    "HyTL-PegInsertion-v0": hytl_peg_insertion_model,
+}
 
 
 class HyTLRunner:
