@@ -14,14 +14,18 @@ any moment leaves the previous checkpoint intact and pointed to.
 
 from __future__ import annotations
 
+import copy
 import json
 import os
+import pickle
 import shutil
 import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 #: Tag written into every checkpoint's state.json; anything else is a foreign checkpoint.
@@ -38,6 +42,51 @@ def write_json_atomic(path: Path, payload: Any) -> None:
     temporary = path.with_name(f".{path.name}.tmp")
     temporary.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str))
     os.replace(temporary, path)
+
+
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def _map_buffer_arrays(buffer: ReplayBuffer, function: Any) -> ReplayBuffer:
+    """A shallow copy of ``buffer`` with ``function`` applied to each of its storage arrays."""
+    result = copy.copy(buffer)
+    for name in _BUFFER_ARRAYS:
+        value = getattr(buffer, name, None)
+        if isinstance(value, dict):
+            setattr(result, name, {key: function(array) for key, array in value.items()})
+        elif isinstance(value, np.ndarray):
+            setattr(result, name, function(value))
+    return result
+
+
+def save_replay_buffer(buffer: ReplayBuffer, path: str | Path) -> None:
+    """Pickle only the filled part of a replay buffer.
+
+    SB3's ``save_replay_buffer`` pickles the whole preallocated storage: 384 MB for an empty 1e6
+    buffer of a HyTL task, at every checkpoint. This writes the first ``size()`` rows (all of
+    them once the buffer has wrapped); :func:`load_replay_buffer` restores the full capacity.
+    """
+    filled = buffer.buffer_size if buffer.full else buffer.pos
+    compact = _map_buffer_arrays(buffer, lambda array: array[:filled].copy())
+    with open(path, "wb") as handle:
+        pickle.dump(compact, handle, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
+    """Load a buffer written by :func:`save_replay_buffer` into ``model`` at its full capacity."""
+    with open(path, "rb") as handle:
+        compact = pickle.load(handle)
+    if not isinstance(compact, ReplayBuffer):
+        raise CheckpointError(f"{path} does not hold a replay buffer")
+
+    def expand(array: np.ndarray) -> np.ndarray:
+        full = np.zeros((compact.buffer_size, *array.shape[1:]), dtype=array.dtype)
+        full[: len(array)] = array
+        return full
+
+    buffer = _map_buffer_arrays(compact, expand)
+    buffer.device = model.device
+    model.replay_buffer = buffer
 
 
 def save_checkpoint(
@@ -61,7 +110,7 @@ def save_checkpoint(
     staging.mkdir()
     model.save(staging / "model.zip")
     if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
-        model.save_replay_buffer(staging / "replay_buffer.pkl")
+        save_replay_buffer(model.replay_buffer, staging / "replay_buffer.pkl")
     (staging / "state.json").write_text(
         json.dumps(
             {"format": CHECKPOINT_FORMAT, "low_level_steps": low_level_steps, **state}, indent=2, default=str

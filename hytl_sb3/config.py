@@ -92,6 +92,16 @@ def coerce(value: Any, annotation: Any, name: str) -> Any:
         if value in choices:
             return value
         raise ValueError(f"{name}: {value!r} is not one of {list(choices)}")
+    if origin is dict or annotation is dict:
+        if isinstance(value, str):
+            # YAML flow syntax from the command line, e.g. "{d_model: 32, n_layers: 2}"
+            try:
+                value = yaml.safe_load(value)
+            except yaml.YAMLError as error:
+                raise ValueError(f"{name}: {value!r} is not a mapping: {error}") from error
+        if not isinstance(value, dict):
+            raise ValueError(f"{name}: expected a mapping such as {{key: value}}, got {value!r}")
+        return dict(value)
     if origin in (tuple, list):
         if isinstance(value, str):
             value = [part for part in value.replace("(", "").replace(")", "").split(",") if part.strip()]

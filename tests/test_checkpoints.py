@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 from stable_baselines3 import SAC
 
-from hytl_sb3.checkpoints import CheckpointError, latest_checkpoint, read_state, save_checkpoint
+from hytl_sb3.checkpoints import (
+    CheckpointError,
+    latest_checkpoint,
+    load_replay_buffer,
+    read_state,
+    save_checkpoint,
+)
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +32,12 @@ def test_round_trip_restores_model_buffer_and_state(model: SAC, tmp_path: Path) 
     assert latest_checkpoint(tmp_path) == folder
     assert read_state(folder)["episodes"] == 7
     loaded = SAC.load(folder / "model.zip")
-    loaded.load_replay_buffer(folder / "replay_buffer.pkl")
-    assert loaded.replay_buffer.size() == model.replay_buffer.size()
+    load_replay_buffer(loaded, folder / "replay_buffer.pkl")
+    assert loaded.replay_buffer.size() == model.replay_buffer.size() == 60
+    assert loaded.replay_buffer.buffer_size == 500
+    np.testing.assert_array_equal(loaded.replay_buffer.observations, model.replay_buffer.observations)
+    # only the filled rows are written: 60 of the 500 preallocated
+    assert (folder / "replay_buffer.pkl").stat().st_size < 60 * 4 * 20 + 5000
     obs = np.zeros(3, dtype=np.float32)
     np.testing.assert_allclose(
         loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]

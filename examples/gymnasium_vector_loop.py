@@ -1,0 +1,48 @@
+"""A plain Gymnasium vector-env loop over a HyTL task, with the natural hybrid action.
+
+No wrapper and no RL library: ``gymnasium.make_vec`` batches the Dict observation and the
+``Tuple(Discrete(5), Box(8))`` action; each sub-env resets itself when its episode ends
+(``autoreset_mode`` NEXT_STEP, Gymnasium's default).
+
+    python examples/gymnasium_vector_loop.py --envs 2 --calls 50
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium
+import numpy as np
+
+import hytl_envs  # noqa: F401  (registers the ids)
+
+
+def main(envs: int = 2, calls: int = 50, env_id: str = "HyTL-Lift-v0") -> dict[str, float]:
+    vector_env = gymnasium.make_vec(env_id, num_envs=envs, vectorization_mode="sync")
+    observations, _ = vector_env.reset(seed=0)
+    vector_env.action_space.seed(0)
+    low_level_steps, episodes, successes, returns = 0, 0, 0, np.zeros(envs)
+    for _ in range(calls):
+        primitives, parameters = vector_env.action_space.sample()
+        observations, rewards, terminated, truncated, infos = vector_env.step((primitives, parameters))
+        returns += rewards
+        low_level_steps += int(np.sum(infos["low_level_steps"]))
+        for index in np.flatnonzero(terminated | truncated):
+            episodes += 1
+            successes += bool(infos["is_success"][index])
+            print(f"env {index}: episode return {returns[index]:.2f}, formula {infos['ltl'][index]}")
+            returns[index] = 0.0
+    print(f"token ids of env 0's progressed formula: {observations['ltl'][0].tolist()}")
+    vector_env.close()
+    summary = {"low_level_steps": low_level_steps, "episodes": episodes, "successes": successes}
+    print(summary)
+    return summary
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", type=int, default=2)
+    parser.add_argument("--calls", type=int, default=50, help="vector steps (primitive calls per env)")
+    parser.add_argument("--env", default="HyTL-Lift-v0")
+    arguments = parser.parse_args()
+    main(arguments.envs, arguments.calls, arguments.env)

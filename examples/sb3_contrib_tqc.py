@@ -1,0 +1,34 @@
+"""Train sb3-contrib's TQC on a HyTL task through the flattened hybrid action.
+
+TQC (truncated quantile critics) is an off-policy algorithm for ``Box`` actions, so it takes
+``FlattenHybridAction``'s ``Box(-1, 1, (13,))`` as it is. The replay buffer keeps the token ids
+in their int16 dtype.
+
+    python examples/sb3_contrib_tqc.py --steps 1000
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium
+from sb3_contrib import TQC
+
+import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.wrappers import FlattenHybridAction
+
+
+def main(steps: int = 1000, env_id: str = "HyTL-Lift-v0", learning_starts: int = 100) -> TQC:
+    env = FlattenHybridAction(gymnasium.make(env_id))
+    model = TQC("MultiInputPolicy", env, learning_starts=learning_starts, batch_size=64, seed=0, verbose=1)
+    model.learn(total_timesteps=steps)
+    env.close()
+    return model
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1000, help="primitive calls")
+    parser.add_argument("--env", default="HyTL-Lift-v0")
+    arguments = parser.parse_args()
+    main(arguments.steps, arguments.env)

@@ -1,0 +1,214 @@
+"""SB3 callbacks that count what the paper counts: low-level steps, not primitive calls.
+
+One ``env.step`` of a ``hytl_envs`` task executes a whole primitive (1 to 25 low-level
+controller steps, reported as ``info["low_level_steps"]``). :class:`LowLevelStepCounter` sums
+them, logs them beside the primitive calls, and stops training when the low-level budget is
+spent; the evaluation, checkpoint and progress callbacks are driven by its count.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
+from tqdm.auto import tqdm
+
+from hytl_sb3.checkpoints import save_checkpoint
+from hytl_sb3.evaluation import evaluate
+
+
+class LowLevelStepCounter(BaseCallback):
+    """Count low-level steps, primitive calls, episodes and successes; stop at ``budget``.
+
+    :param budget: low-level steps to train for (``None``: no limit)
+    :param counters: counters restored from a checkpoint
+    """
+
+    def __init__(self, budget: int | None = None, counters: dict[str, Any] | None = None) -> None:
+        super().__init__()
+        self.budget = budget
+        counters = counters or {}
+        self.low_level_steps = int(counters.get("low_level_steps", 0))
+        self.primitive_calls = int(counters.get("primitive_calls", 0))
+        self.episodes = int(counters.get("episodes", 0))
+        self.recent_successes: deque[bool] = deque(counters.get("recent_successes", []), maxlen=100)
+        self.recent_lengths: deque[int] = deque(counters.get("recent_lengths", []), maxlen=100)
+        self.start_time = time.time()
+        self.start_steps = self.low_level_steps
+
+    def state(self) -> dict[str, Any]:
+        """The counters, for a checkpoint."""
+        return {
+            "low_level_steps": self.low_level_steps,
+            "primitive_calls": self.primitive_calls,
+            "episodes": self.episodes,
+            "recent_successes": list(self.recent_successes),
+            "recent_lengths": list(self.recent_lengths),
+        }
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.recent_successes)) if self.recent_successes else float("nan")
+
+    @property
+    def speed(self) -> float:
+        """Low-level steps per second since this process started counting."""
+        return (self.low_level_steps - self.start_steps) / max(time.time() - self.start_time, 1e-9)
+
+    def _on_step(self) -> bool:
+        infos = self.locals.get("infos", [])
+        dones = self.locals.get("dones", np.zeros(len(infos), dtype=bool))
+        self.primitive_calls += len(infos)
+        for info, done in zip(infos, dones, strict=False):
+            self.low_level_steps += int(info.get("low_level_steps", 1))
+            if done:
+                self.episodes += 1
+                self.recent_successes.append(bool(info.get("is_success", False)))
+                self.recent_lengths.append(int(info.get("episode_low_level_steps", 0)))
+        self.logger.record("time/low_level_steps", self.low_level_steps)
+        self.logger.record("time/primitive_calls", self.primitive_calls)
+        self.logger.record("time/episodes", self.episodes)
+        self.logger.record("time/low_level_steps_per_s", self.speed)
+        if self.recent_lengths:
+            self.logger.record("rollout/ep_low_level_steps_mean", float(np.mean(self.recent_lengths)))
+        return self.budget is None or self.low_level_steps < self.budget
+
+
+class _EveryLowLevelSteps(BaseCallback):
+    """Base of callbacks that act every ``interval`` low-level steps of a counter."""
+
+    def __init__(self, counter: LowLevelStepCounter, interval: int) -> None:
+        super().__init__()
+        if interval <= 0:
+            raise ValueError(f"interval must be positive, got {interval}")
+        self.counter = counter
+        self.interval = interval
+        self.next_at = (counter.low_level_steps // interval + 1) * interval
+
+    def _on_step(self) -> bool:
+        if self.counter.low_level_steps >= self.next_at:
+            self.next_at = (self.counter.low_level_steps // self.interval + 1) * self.interval
+            self.act()
+        return True
+
+    def act(self) -> None:
+        raise NotImplementedError
+
+
+class PeriodicEvaluation(_EveryLowLevelSteps):
+    """Deterministic evaluation every ``interval`` low-level steps, logged and appended to a CSV.
+
+    Logs ``eval/mean_reward``, ``eval/mean_step_reward`` (the paper's per-primitive reward),
+    ``eval/success_rate``, ``eval/mean_low_level_steps`` and ``eval/compositionality``.
+    """
+
+    FIELDS = (
+        "low_level_steps",
+        "primitive_calls",
+        "success_rate",
+        "mean_return",
+        "std_return",
+        "mean_step_reward",
+        "mean_low_level_steps",
+        "compositionality",
+    )
+
+    def __init__(
+        self,
+        counter: LowLevelStepCounter,
+        interval: int,
+        eval_env: VecEnv,
+        episodes: int,
+        csv_path: str | Path,
+        seed: int = 10_000,
+    ) -> None:
+        super().__init__(counter, interval)
+        self.eval_env = eval_env
+        self.episodes = episodes
+        self.csv_path = Path(csv_path)
+        self.seed = seed
+        self.last_summary: dict[str, float] | None = None
+
+    def act(self) -> None:
+        summary = evaluate(self.model, self.eval_env, self.episodes, seed=self.seed).summary()
+        self.last_summary = summary
+        for key in (
+            "mean_return",
+            "mean_step_reward",
+            "success_rate",
+            "mean_low_level_steps",
+            "compositionality",
+        ):
+            self.logger.record(f"eval/{key.replace('mean_return', 'mean_reward')}", summary[key])
+        row = {
+            "low_level_steps": self.counter.low_level_steps,
+            "primitive_calls": self.counter.primitive_calls,
+            **{key: summary[key] for key in self.FIELDS[2:]},
+        }
+        new_file = not self.csv_path.exists()
+        with self.csv_path.open("a", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=self.FIELDS)
+            if new_file:
+                writer.writeheader()
+            writer.writerow(row)
+
+
+class PeriodicCheckpoint(_EveryLowLevelSteps):
+    """An atomic checkpoint (model, replay buffer, counters) every ``interval`` low-level steps."""
+
+    def __init__(
+        self, counter: LowLevelStepCounter, interval: int, run_dir: str | Path, keep: int = 2
+    ) -> None:
+        super().__init__(counter, interval)
+        self.run_dir = Path(run_dir)
+        self.keep = keep
+
+    def save(self) -> Path:
+        return save_checkpoint(
+            self.model,
+            self.run_dir,
+            self.counter.low_level_steps,
+            {"counters": self.counter.state(), "num_timesteps": self.model.num_timesteps},
+            keep=self.keep,
+        )
+
+    def act(self) -> None:
+        self.save()
+
+
+class LowLevelProgressBar(BaseCallback):
+    """A tqdm bar over the low-level budget showing episodes, success rate and speed."""
+
+    def __init__(self, counter: LowLevelStepCounter, disable: bool = False) -> None:
+        super().__init__()
+        self.counter = counter
+        self.disable = disable
+        self.bar: tqdm | None = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(
+            total=self.counter.budget,
+            initial=self.counter.low_level_steps,
+            unit="step",
+            desc="low-level steps",
+            disable=self.disable,
+            dynamic_ncols=True,
+        )
+
+    def _on_step(self) -> bool:
+        assert self.bar is not None
+        self.bar.update(self.counter.low_level_steps - self.bar.n)
+        self.bar.set_postfix(
+            episodes=self.counter.episodes, success=f"{self.counter.success_rate:.2f}", refresh=False
+        )
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

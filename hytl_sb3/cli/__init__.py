@@ -1,0 +1,1 @@
+"""Command-line tools: hytl-train, hytl-eval, hytl-explain, hytl-plot."""

@@ -1,0 +1,158 @@
+"""``hytl-eval``: deterministic evaluation of a trained run on fresh seeds.
+
+    hytl-eval runs/lift-hytl --episodes 20 --out runs/lift-hytl/eval
+    hytl-eval runs/lift-hytl --episodes 3 --out eval --checkpoint 12000 --video eval/lift.gif
+
+Prints and writes ``eval.json`` (success rate, mean return, mean low-level steps, the
+compositionality score of the task sketches, and every episode's sketch) and
+``action_sketch.png`` (one row per episode, one coloured cell per primitive call). With
+``--video`` it renders the episodes offscreen, one frame per primitive call, as a GIF (or an
+MP4 when ffmpeg is installed).
+
+Compositionality (see :mod:`hytl_sb3.metrics`): the mean over pairs of different episodes of
+``1 − Lev(a, b) / max(|a|, |b|)``, where ``a``, ``b`` are the episodes' primitive sequences cut
+at the first success and an ``atomic`` call never matches anything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hytl_sb3.cli.common import UsageError, fail, make_vec_env, model_path, preset_from_json, read_run_config
+
+#: Episodes of an evaluation start from seeds no training or periodic evaluation used.
+FRESH_SEED_OFFSET = 1_000_000
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hytl-eval", description="Evaluate a hytl-train run deterministically."
+    )
+    parser.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="folder for eval.json and the picture"
+    )
+    parser.add_argument("--checkpoint", help="a checkpoint's step count or folder (default: the final model)")
+    parser.add_argument(
+        "--seed", type=int, default=None, help=f"first seed (default {FRESH_SEED_OFFSET} + run seed)"
+    )
+    parser.add_argument(
+        "--video", type=Path, metavar="FILE", help="render the episodes to FILE (.gif or .mp4)"
+    )
+    return parser
+
+
+def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
+    """Write RGB frames as a GIF (Pillow) or an MP4 (matplotlib's ffmpeg writer)."""
+    if path.suffix.lower() == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(frame) for frame in frames]
+        images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+        return path
+    if path.suffix.lower() == ".mp4":
+        import matplotlib.animation as animation
+        import matplotlib.pyplot as plt
+
+        if not animation.FFMpegWriter.isAvailable():
+            raise UsageError("writing an MP4 needs ffmpeg on the PATH; ask for a .gif instead")
+        figure = plt.figure(figsize=(frames[0].shape[1] / 100, frames[0].shape[0] / 100), dpi=100)
+        image = figure.figimage(frames[0])
+        writer = animation.FFMpegWriter(fps=fps)
+        with writer.saving(figure, str(path), dpi=100):
+            for frame in frames:
+                image.set_data(frame)
+                writer.grab_frame()
+        plt.close(figure)
+        return path
+    raise UsageError(f"--video {path}: use a .gif or .mp4 file name")
+
+
+def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """Run ``hytl-eval``; returns what it writes to ``eval.json``."""
+    args = build_parser().parse_args(argv)
+    if args.episodes <= 0:
+        raise UsageError(f"--episodes must be positive, got {args.episodes}")
+    if args.video is not None:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is imported
+    from hytl_sb3.evaluation import evaluate
+    from hytl_sb3.hybrid_sac import HybridSAC
+    from hytl_sb3.plots import plot_action_sketches
+
+    config = read_run_config(args.run_dir)
+    path = model_path(args.run_dir, args.checkpoint)
+    preset = preset_from_json(config["preset"])
+    env_kwargs = dict(config.get("env_kwargs", {}))
+    if args.video is not None:
+        env_kwargs["render_mode"] = "rgb_array"
+    env = make_vec_env(config["env_id"], preset, 1, None, env_kwargs, "dummy")
+    frames: list[np.ndarray] = []
+    try:
+        model = HybridSAC.load(path, env=env, device="cpu")
+        seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + int(config.get("seed", 0))
+        grab = (lambda vec_env: frames.append(vec_env.env_method("render")[0])) if args.video else None
+        result = evaluate(model, env, args.episodes, seed=seed, on_step=grab)
+    finally:
+        env.close()
+
+    summary = result.summary()
+    args.out.mkdir(parents=True, exist_ok=True)
+    report = {
+        "run_dir": str(args.run_dir),
+        "model": str(path),
+        "env_id": config["env_id"],
+        "algo": config["algo"],
+        "first_seed": seed,
+        **summary,
+        "episodes_detail": [
+            {
+                "return": episode.episode_return,
+                "success": episode.success,
+                "low_level_steps": episode.low_level_steps,
+                "primitives": episode.primitives,
+                "sketch": episode.sketch,
+                "waypoints": episode.waypoints,
+            }
+            for episode in result.episodes
+        ],
+    }
+    (args.out / "eval.json").write_text(json.dumps(report, indent=2))
+    plot_action_sketches(
+        [episode.sketch for episode in result.episodes],
+        args.out / "action_sketch.png",
+        title=f"{config['algo']} on {config['env_id']}: task sketches",
+    )
+    if args.video is not None:
+        write_video(frames, args.video, fps=2)
+
+    print(f"{config['algo']} on {config['env_id']} ({path}), {args.episodes} episodes from seed {seed}:")
+    for key in (
+        "success_rate",
+        "mean_return",
+        "mean_step_reward",
+        "mean_low_level_steps",
+        "compositionality",
+    ):
+        print(f"  {key:22s} {summary[key]:.3f}")
+    print(f"wrote {args.out / 'eval.json'} and {args.out / 'action_sketch.png'}")
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Console entry point."""
+    try:
+        run(argv)
+    except UsageError as error:
+        fail(str(error))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,131 @@
+"""``hytl-explain``: AttCAT scores of the run's formula tokens, as a table and a heatmap.
+
+    hytl-explain runs/cleanup-hytl --out attcat.png
+    hytl-explain runs/cleanup-hytl --out attcat.png --early-checkpoint 3000
+
+The explained decision is the primitive the policy chooses in the first state of an episode
+(``--seed``); the target scalar is that primitive's logit. Scores are per encoder layer and
+per token of the formula (see :mod:`hytl_sb3.attcat`); the heatmap normalises each layer by
+its largest absolute score, as the paper's figure does. ``--early-checkpoint`` draws an early
+model beside the final one. Needs a Transformer encoder (presets ``hytl``, ``traps-tf-ltl``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from hytl_sb3.cli.common import UsageError, fail, make_vec_env, model_path, preset_from_json, read_run_config
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hytl-explain", description="AttCAT explanation of a run's formula tokens."
+    )
+    parser.add_argument("run_dir", type=Path, metavar="RUN_DIR")
+    parser.add_argument("--out", type=Path, required=True, metavar="FILE.png")
+    parser.add_argument("--checkpoint", help="model to explain (default: the final model)")
+    parser.add_argument(
+        "--early-checkpoint", help="an early checkpoint (step count or folder) drawn beside it"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the explained episode's first state")
+    return parser
+
+
+def explain_model(model: Any, observation: dict[str, np.ndarray]) -> tuple[np.ndarray, list[str], str]:
+    """AttCAT scores ``(layers, tokens)`` of one observation, the token names and the chosen primitive."""
+    from hytl_sb3.attcat import attcat
+    from hytl_sb3.hybrid_sac.hybrid_sac import WAYPOINT_KEY
+
+    policy = model.policy
+    encoder = getattr(policy.features_extractor, "ltl_encoder", None)
+    if encoder is None or not hasattr(encoder, "blocks"):
+        raise UsageError("hytl-explain needs a run with the LTL Transformer (presets hytl, traps-tf-ltl)")
+    observation = {key: np.asarray(value)[None] for key, value in observation.items()}
+    if model.use_waypoints and WAYPOINT_KEY not in observation:
+        _, state = model.predict(observation, deterministic=True)
+        plans, index = state
+        observation[WAYPOINT_KEY] = plans[np.arange(len(index)), index].astype(np.float32)
+    tensors, _ = policy.obs_to_tensor(observation)
+    policy.set_training_mode(False)
+    features = policy.extract_features(tensors, policy.features_extractor)
+    logits = policy.actor.primitive_head(policy.actor.trunk(features))
+    logits = logits.masked_fill(~policy.actor.allowed_mask, float("-inf"))
+    chosen = int(logits.argmax(dim=-1)[0])
+
+    def target() -> th.Tensor:
+        features = policy.extract_features(tensors, policy.features_extractor)
+        return policy.actor.primitive_head(policy.actor.trunk(features))[0, chosen]
+
+    scores, pad_mask = attcat(encoder, target)
+    keep = ~pad_mask[0]
+    names = tuple(model.env.get_attr("primitive_names", indices=[0])[0])
+    vocabulary = model.env.get_attr("vocabulary", indices=[0])[0]
+    tokens = [vocabulary.tokens[int(token)] for token in observation["ltl"][0][keep]]
+    return scores[:, 0, keep], tokens, names[chosen]
+
+
+def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """Run ``hytl-explain``; returns the scores it prints and draws."""
+    from hytl_sb3.hybrid_sac import HybridSAC
+    from hytl_sb3.plots import plot_attcat_heatmaps
+
+    args = build_parser().parse_args(argv)
+    config = read_run_config(args.run_dir)
+    preset = preset_from_json(config["preset"])
+    if preset.ltl_encoder != "transformer":
+        raise UsageError(
+            f"run {args.run_dir} uses preset {config['algo']!r} without the LTL Transformer; "
+            "hytl-explain explains the presets hytl and traps-tf-ltl"
+        )
+    models = {"final": model_path(args.run_dir, args.checkpoint)}
+    if args.early_checkpoint is not None:
+        models = {"early": model_path(args.run_dir, args.early_checkpoint), **models}
+    env = make_vec_env(config["env_id"], preset, 1, None, config.get("env_kwargs", {}), "dummy")
+    results: dict[str, Any] = {}
+    try:
+        env.seed(args.seed)
+        observation = {key: value[0] for key, value in env.reset().items()}
+        for label, path in models.items():
+            model = HybridSAC.load(path, env=env, device="cpu")
+            scores, tokens, primitive = explain_model(model, observation)
+            results[label] = {"model": str(path), "primitive": primitive, "tokens": tokens, "scores": scores}
+    finally:
+        env.close()
+
+    for label, result in results.items():
+        tokens, scores = result["tokens"], result["scores"]
+        print(f"AttCAT, {label} model ({result['model']}), chosen primitive: {result['primitive']}")
+        width = max(12, *(len(token) + 2 for token in tokens))
+        print("layer".ljust(8) + "".join(token.rjust(width) for token in tokens))
+        for layer, row in enumerate(scores, start=1):
+            print(f"{layer:<8d}" + "".join(f"{value:+{width}.4f}" for value in row))
+        print("sum".ljust(8) + "".join(f"{value:+{width}.4f}" for value in scores.sum(axis=0)))
+    panels = {f"{label}: {result['primitive']}": result["scores"] for label, result in results.items()}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    plot_attcat_heatmaps(panels, results["final"]["tokens"], args.out)
+    serialisable = {
+        label: {**result, "scores": np.asarray(result["scores"]).tolist()}
+        for label, result in results.items()
+    }
+    args.out.with_suffix(".json").write_text(json.dumps(serialisable, indent=2))
+    print(f"wrote {args.out} and {args.out.with_suffix('.json')}")
+    return results
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Console entry point."""
+    try:
+        run(argv)
+    except UsageError as error:
+        fail(str(error))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,226 @@
+"""End-to-end tests of hytl-train, hytl-eval, hytl-explain and hytl-plot on HyTL-Lift-v0 (tiny budgets)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import matplotlib.image
+import pytest
+
+from hytl_sb3.checkpoints import latest_checkpoint, read_state
+from hytl_sb3.cli import evaluate, explain, plot
+from hytl_sb3.cli.train import train
+
+#: Small networks and budgets: the tests check the plumbing, not learning.
+TINY = [
+    "--learning-starts", "10",
+    "--batch-size", "32",
+    "--buffer-size", "5000",
+    "--net-arch", "32,32",
+    "--transformer-kwargs", "{d_model: 16, n_heads: 2, n_layers: 1, dim_feedforward: 32}",
+    "--eval-episodes", "1",
+    "--no-progress",
+]  # fmt: skip
+
+
+def _train(tmp: Path, algo: str, seed: int, steps: int = 200) -> Path:
+    out = tmp / f"{algo}-{seed}"
+    arguments = ["--env", "HyTL-Lift-v0", "--algo", algo, "--steps", str(steps), "--seed", str(seed)]
+    train([*arguments, "--out", str(out), "--eval-every", "100", "--checkpoint-every", "100", *TINY])
+    return out
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Path]:
+    tmp = tmp_path_factory.mktemp("runs")
+    return {(algo, seed): _train(tmp, algo, seed) for algo in ("hytl", "maple") for seed in (0, 1)}
+
+
+def _image_size(path: Path) -> tuple[int, int]:
+    assert path.stat().st_size > 2000
+    image = matplotlib.image.imread(path)
+    assert image.std() > 0.01  # not a blank picture
+    return image.shape[1], image.shape[0]
+
+
+def test_train_writes_the_run_folder(runs: dict[tuple[str, int], Path]) -> None:
+    run = runs[("hytl", 0)]
+    config = json.loads((run / "config.json").read_text())
+    assert config["env_id"] == "HyTL-Lift-v0" and config["algo"] == "hytl" and config["seed"] == 0
+    assert config["preset"]["batch_size"] == 32 and config["preset"]["use_waypoints"] is True
+    assert {"stable-baselines3", "robosuite", "mujoco", "torch", "hytl"} <= set(config["versions"])
+    assert (run / "final_model.zip").is_file()
+    state = read_state(latest_checkpoint(run))
+    assert state["counters"]["low_level_steps"] >= 200
+    assert 0 < state["counters"]["primitive_calls"] <= state["counters"]["low_level_steps"]
+
+    with (run / "logs" / "session_0" / "progress.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    keys = set(rows[0])
+    expected = {
+        "rollout/success_rate",
+        "rollout/ep_rew_mean",
+        "rollout/ep_low_level_steps_mean",
+        "time/low_level_steps",
+        "time/primitive_calls",
+        "train/critic_loss",
+        "train/actor_loss",
+        "train/ent_coef_discrete",
+        "train/ent_coef_continuous",
+        "train/planner_loss",
+        "eval/success_rate",
+        "eval/mean_step_reward",
+    }
+    assert expected <= keys
+    assert list((run / "logs" / "session_0").glob("events.out.tfevents.*"))
+    evaluations = list(csv.DictReader((run / "evaluations.csv").open()))
+    assert [int(row["low_level_steps"]) >= 100 for row in evaluations] == [True] * len(evaluations)
+    assert len(evaluations) >= 2
+
+
+def test_train_refuses_bad_options_at_once(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from hytl_sb3.cli.train import main
+
+    cases = [
+        (["--env", "HyTL-Nope-v0", "--algo", "hytl", "--steps", "10"], "valid ids: HyTL-Lift-v0"),
+        (["--env", "HyTL-Lift-v0", "--algo", "dqn", "--steps", "10"], "valid presets: sac, maple"),
+        (
+            ["--env", "HyTL-Lift-v0", "--algo", "hytl", "--steps", "10", "--learnin-rate", "1"],
+            "--learning-rate",
+        ),
+        (
+            ["--env", "HyTL-Lift-v0", "--algo", "hytl", "--steps", "10", "--batch-size", "big"],
+            "expected an integer",
+        ),
+    ]
+    for arguments, fragment in cases:
+        started = time.perf_counter()
+        with pytest.raises(SystemExit) as exit_info:
+            main([*arguments, "--out", str(tmp_path / "never")])
+        assert exit_info.value.code == 2
+        assert fragment in capsys.readouterr().err
+        assert time.perf_counter() - started < 2.0  # fails before building anything
+    assert not (tmp_path / "never").exists()
+
+
+def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "interrupted"
+    command = [sys.executable, "-m", "hytl_sb3.cli.train", "--env", "HyTL-Lift-v0", "--algo", "maple"]
+    command += ["--steps", "100000", "--seed", "3", "--out", str(out), "--checkpoint-every", "60"]
+    command += ["--eval-every", "100000", *TINY]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (out / "checkpoints" / "latest.json").exists():
+            assert process.poll() is None, process.communicate()
+            assert time.time() < deadline, "no checkpoint within 120 s"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 128 + signal.SIGTERM, stderr
+    assert "continue with: hytl-train --resume" in stderr
+    interrupted = read_state(latest_checkpoint(out))["counters"]
+    assert 0 < interrupted["low_level_steps"] < 100000
+    assert not (out / "final_model.zip").exists()
+
+    budget = interrupted["low_level_steps"] + 120
+    train(["--resume", str(out), "--steps", str(budget), "--no-progress"])
+    resumed = read_state(latest_checkpoint(out))["counters"]
+    assert resumed["low_level_steps"] >= budget
+    assert resumed["primitive_calls"] > interrupted["primitive_calls"]
+    assert resumed["episodes"] >= interrupted["episodes"]
+    assert (out / "logs" / "session_1" / "progress.csv").is_file()
+    assert (out / "final_model.zip").is_file()
+    config = json.loads((out / "config.json").read_text())
+    assert config["steps"] == budget and config["seed"] == 3
+
+
+def test_resume_of_a_foreign_folder_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hytl_sb3.cli.train import main
+
+    with pytest.raises(SystemExit):
+        main(["--resume", str(tmp_path)])
+    assert "is not a run folder of hytl-train" in capsys.readouterr().err
+    (tmp_path / "config.json").write_text("{}")
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "latest.json").write_text('{"checkpoint": "step_000000001"}')
+    (tmp_path / "checkpoints" / "step_000000001").mkdir()
+    with pytest.raises(SystemExit):
+        main(["--resume", str(tmp_path)])
+    assert "cannot resume" in capsys.readouterr().err
+
+
+def _first_checkpoint_steps(run: Path) -> str:
+    return str(int(min(path.name for path in (run / "checkpoints").glob("step_*")).split("_")[1]))
+
+
+def test_eval_writes_json_and_sketch(runs: dict[tuple[str, int], Path], tmp_path: Path) -> None:
+    early = _first_checkpoint_steps(runs[("hytl", 0)])
+    report = evaluate.run(
+        [str(runs[("hytl", 0)]), "--episodes", "2", "--out", str(tmp_path), "--checkpoint", early]
+    )
+    written = json.loads((tmp_path / "eval.json").read_text())
+    assert written["episodes"] == 2 == len(written["episodes_detail"])
+    for key in ("success_rate", "mean_return", "mean_low_level_steps", "compositionality"):
+        assert key in written
+    assert 0.0 <= written["compositionality"] <= 1.0
+    assert written["episodes_detail"][0]["waypoints"] is not None  # hytl plans waypoints
+    assert report["model"].endswith(f"step_{int(early):09d}/model.zip")
+    width, height = _image_size(tmp_path / "action_sketch.png")
+    assert width > height
+
+
+def test_explain_writes_the_heatmap(runs: dict[tuple[str, int], Path], tmp_path: Path) -> None:
+    out = tmp_path / "attcat.png"
+    early = _first_checkpoint_steps(runs[("hytl", 0)])
+    results = explain.run([str(runs[("hytl", 0)]), "--out", str(out), "--early-checkpoint", early])
+    assert set(results) == {"early", "final"}
+    assert results["final"]["tokens"] == ["eventually", "and", "cube_grasped", "eventually", "cube_lifted"]
+    assert results["final"]["scores"].shape == (1, 5)
+    width, height = _image_size(out)
+    assert width > 400 and height > 100
+    with pytest.raises(ValueError, match="without the LTL Transformer"):
+        explain.run([str(runs[("maple", 0)]), "--out", str(tmp_path / "x.png")])
+
+
+def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path], tmp_path: Path) -> None:
+    out = tmp_path / "figure.png"
+    rows = plot.run([*(str(path) for path in runs.values()), "--out", str(out)])
+    assert {(row["method"], row["runs"]) for row in rows} == {("hytl", 2), ("maple", 2)}
+    assert all(row["task"] == "HyTL-Lift-v0" for row in rows)
+    _image_size(out)
+    assert "| HyTL-Lift-v0 | hytl | 2 |" in out.with_suffix(".md").read_text()
+    assert out.with_suffix(".csv").is_file()
+
+
+def test_console_scripts_are_installed() -> None:
+    for name in ("hytl-train", "hytl-eval", "hytl-explain", "hytl-plot"):
+        result = subprocess.run(
+            [name, "--help"], capture_output=True, text=True, env={**os.environ}, check=False
+        )
+        assert result.returncode == 0, result.stderr
+        assert "usage" in result.stdout
+
+
+@pytest.mark.expensive
+def test_eval_renders_a_gif(runs: dict[tuple[str, int], Path], tmp_path: Path) -> None:
+    from PIL import Image
+
+    video = tmp_path / "episode.gif"
+    evaluate.run([str(runs[("hytl", 0)]), "--episodes", "1", "--out", str(tmp_path), "--video", str(video)])
+    with Image.open(video) as image:
+        assert image.size == (256, 256)
+        assert image.n_frames > 1
