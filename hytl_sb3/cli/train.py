@@ -106,7 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="env constructor argument (repeatable)",
     )
-    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (default 1: small networks on a shared CPU are fastest single-threaded)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
