@@ -1,4 +1,4 @@
-"""Benchmark the HyTL envs against stock robosuite: low-level control steps per second and reset time.
+"""Benchmark the HyTL envs against stock robosuite and the raw MuJoCo limit (issue 7).
 
 For each task, in one process:
 
@@ -8,29 +8,39 @@ For each task, in one process:
   goals) and control frequency, stepping random actions with its default observables
   (Cleanup and Peg Insertion, which robosuite 1.5 lacks: the HyTL robosuite model, stepped
   by robosuite's own ``env.step`` with its observables);
+- the raw MuJoCo limit: ``mujoco.mj_step`` on the HyTL env's own model, from the state its
+  run ended in, as many substeps per control step as the controller takes, which bounds any
+  controller;
 - reset time of both (stock with ``hard_reset=False`` as the HyTL env, and with robosuite's
-  default ``hard_reset=True``).
+  default ``hard_reset=True``) and construction time of both;
+- for one task (``--vec-task``), ``SubprocVecEnv`` with ``--workers`` HyTL envs against one
+  env in this process, both stepping random flattened hybrid actions, counting low-level steps.
 
-Both sides are warmed up first (robosuite's numba kernels compile on first use).
+HyTL and stock episodes alternate and the raw limit is timed between them, so that load on
+the machine affects all three alike (the machine is shared: compare the ratios of one run).
+Every env is warmed up first (numba kernels compile or load from cache on first use).
 
 Usage::
 
-    python scripts/bench_env.py                  # all five tasks
-    python scripts/bench_env.py --steps 1000 --tasks HyTL-Lift-v0
+    python scripts/bench_env.py                  # all five tasks + the vector-env comparison
+    python scripts/bench_env.py --steps 1000 --tasks HyTL-Lift-v0 --vec-seconds 0
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections.abc import Callable
 from typing import Any
 
 import gymnasium
 import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import hytl_envs  # noqa: F401  (registers the ids)
 from hytl_envs.core import controller_config
+from hytl_envs.wrappers import FlattenHybridAction
 
 
 def robosuite_kwargs(hard_reset: bool) -> dict[str, Any]:
@@ -98,9 +108,13 @@ class HyTLRunner:
 
     def __init__(self, env_id: str, seed: int) -> None:
         self.env = gymnasium.make(env_id, seed=seed).unwrapped
+        # construction, timed on a second env once the imports are done
+        start = time.perf_counter()
+        gymnasium.make(env_id, seed=seed).close()
+        self.construct_s = time.perf_counter() - start
         self.env.action_space.seed(seed)
         self.env.reset(seed=seed)
-        self.run(20)  # warm-up: robosuite's numba kernels compile on first use
+        self.run(20)  # warm-up: the numba kernels compile (or load from cache) on first use
 
     def run(self, max_calls: int = 10**9) -> tuple[int, float]:
         """One episode of random primitives: (low-level steps, seconds), resets excluded."""
@@ -131,6 +145,9 @@ class StockRunner:
     def __init__(self, factory: Callable[[bool], Any], seed: int) -> None:
         self.factory = factory
         self.env = factory(False)
+        start = time.perf_counter()
+        factory(False).close()
+        self.construct_s = time.perf_counter() - start
         self.rng = np.random.default_rng(seed)
         self.low, self.high = self.env.action_spec
         self.env.reset()
@@ -158,24 +175,91 @@ class StockRunner:
         return 1e3 * float(np.median(times))
 
 
+class RawRunner:
+    """Times bare ``mujoco.mj_step`` on the HyTL env's model: the physics limit of a control step."""
+
+    def __init__(self, hytl_env: Any) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.sim_env = hytl_env.sim_env
+        self.model = self.sim_env.sim.model._model
+        self.data = mujoco.MjData(self.model)
+        self.substeps = int(self.sim_env.control_timestep / self.sim_env.model_timestep)  # as robosuite
+
+    def run(self, steps: int) -> tuple[int, float]:
+        """``steps`` control steps' worth of substeps from the HyTL env's current state and controls."""
+        source = self.sim_env.sim.data._data
+        self.data.qpos[:], self.data.qvel[:], self.data.ctrl[:] = source.qpos, source.qvel, source.ctrl
+        mj_step, model, data = self._mujoco.mj_step, self.model, self.data
+        start = time.perf_counter()
+        for _ in range(steps * self.substeps):
+            mj_step(model, data)
+        return steps, time.perf_counter() - start
+
+
 def bench(env_id: str, steps: int, resets: int, seed: int) -> dict[str, float]:
-    """Alternate HyTL and stock episodes so that load on the machine affects both alike."""
+    """Alternate HyTL, stock and raw runs so that load on the machine affects all three alike."""
     hytl, stock = HyTLRunner(env_id, seed), StockRunner(STOCK[env_id], seed)
-    totals = {"hytl_steps": 0, "hytl_s": 0.0, "stock_steps": 0, "stock_s": 0.0}
+    raw = RawRunner(hytl.env)
+    totals = dict.fromkeys(("hytl_steps", "hytl_s", "stock_steps", "stock_s", "raw_steps", "raw_s"), 0.0)
     while totals["hytl_steps"] < steps or totals["stock_steps"] < steps:
         done, seconds = hytl.run()
         totals["hytl_steps"] += done
         totals["hytl_s"] += seconds
+        done, seconds = raw.run(min(done, 150) or 1)
+        totals["raw_steps"] += done
+        totals["raw_s"] += seconds
         done, seconds = stock.run(min(done, 150) or 1)
         totals["stock_steps"] += done
         totals["stock_s"] += seconds
     return {
+        "substeps": raw.substeps,
         "hytl_steps_per_s": totals["hytl_steps"] / totals["hytl_s"],
         "stock_steps_per_s": totals["stock_steps"] / totals["stock_s"],
+        "raw_steps_per_s": totals["raw_steps"] / totals["raw_s"],
         "hytl_reset_ms": hytl.reset_ms(resets, seed),
         "stock_reset_ms": stock.reset_ms(resets),
         "stock_hard_reset_ms": stock.reset_ms(max(3, resets // 10), hard=True),
+        "hytl_construct_s": hytl.construct_s,
+        "stock_construct_s": stock.construct_s,
     }
+
+
+def make_flat_env(env_id: str, seed: int) -> Callable[[], gymnasium.Env]:
+    def factory() -> gymnasium.Env:
+        return FlattenHybridAction(gymnasium.make(env_id, seed=seed))
+
+    return factory
+
+
+def vec_steps_per_second(vec_env: Any, seconds: float, seed: int) -> float:
+    """Total low-level steps/s of ``vec_env`` stepping random actions (auto-resets included)."""
+    vec_env.action_space.seed(seed)
+    vec_env.reset()
+    for _ in range(10):  # warm-up (numba cache load in each worker)
+        vec_env.step(np.stack([vec_env.action_space.sample() for _ in range(vec_env.num_envs)]))
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        actions = np.stack([vec_env.action_space.sample() for _ in range(vec_env.num_envs)])
+        _, _, _, infos = vec_env.step(actions)
+        steps += sum(info["low_level_steps"] for info in infos)
+    return steps / (time.perf_counter() - start)
+
+
+def bench_vec(env_id: str, workers: int, seconds: float, seed: int) -> tuple[float, float]:
+    """(one env in this process, ``SubprocVecEnv`` of ``workers``): low-level steps/s, alternated twice."""
+    one = DummyVecEnv([make_flat_env(env_id, seed)])
+    many = SubprocVecEnv([make_flat_env(env_id, seed + i) for i in range(workers)], start_method="fork")
+    single_rates, vec_rates = [], []
+    try:
+        for _ in range(2):
+            single_rates.append(vec_steps_per_second(one, seconds / 2, seed))
+            vec_rates.append(vec_steps_per_second(many, seconds / 2, seed))
+    finally:
+        one.close()
+        many.close()
+    return float(np.mean(single_rates)), float(np.mean(vec_rates))
 
 
 def main() -> None:
@@ -184,28 +268,49 @@ def main() -> None:
     parser.add_argument("--resets", type=int, default=50, help="resets timed per env")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tasks", nargs="*", default=list(STOCK), help="HyTL ids to benchmark")
+    parser.add_argument("--vec-task", default="HyTL-Stack-v0", help="task of the vector-env comparison")
+    parser.add_argument("--workers", type=int, default=2, help="SubprocVecEnv workers")
+    parser.add_argument(
+        "--vec-seconds",
+        type=float,
+        default=40.0,
+        help="seconds per side of the vector-env comparison (0: skip)",
+    )
     args = parser.parse_args()
+    load_before = os.getloadavg()
 
     rows = [(env_id, bench(env_id, args.steps, args.resets, args.seed)) for env_id in args.tasks]
 
-    substeps = 50  # MuJoCo substeps of 2 ms per 10 Hz control step
     print(
-        f"\nlow-level control steps/s at 10 Hz ({substeps} MuJoCo substeps each), >= {args.steps} steps each"
+        f"\nlow-level control steps/s at 10 Hz, >= {args.steps} steps each (load avg before {load_before[0]:.2f})"
     )
     header = (
-        f"{'task':<22}{'HyTL steps/s':>14}{'stock steps/s':>15}{'ratio':>8}"
-        f"{'HyTL reset':>12}{'stock reset':>13}{'ratio':>8}{'stock hard reset':>18}"
+        f"{'task':<22}{'sub':>4}{'HyTL':>9}{'stock':>9}{'raw limit':>11}"
+        f"{'HyTL/stock':>12}{'HyTL/limit':>12}{'reset':>9}{'stock':>9}{'hard':>9}{'build':>8}{'stock':>8}"
     )
     print(header)
     print("-" * len(header))
     for env_id, row in rows:
         print(
-            f"{env_id:<22}{row['hytl_steps_per_s']:>14.1f}{row['stock_steps_per_s']:>15.1f}"
-            f"{row['hytl_steps_per_s'] / row['stock_steps_per_s']:>7.2f}x"
-            f"{row['hytl_reset_ms']:>10.2f}ms{row['stock_reset_ms']:>11.2f}ms"
-            f"{row['stock_reset_ms'] / row['hytl_reset_ms']:>7.2f}x{row['stock_hard_reset_ms']:>16.1f}ms"
+            f"{env_id:<22}{row['substeps']:>4}{row['hytl_steps_per_s']:>9.1f}{row['stock_steps_per_s']:>9.1f}"
+            f"{row['raw_steps_per_s']:>11.1f}"
+            f"{row['hytl_steps_per_s'] / row['stock_steps_per_s']:>11.2f}x"
+            f"{row['hytl_steps_per_s'] / row['raw_steps_per_s']:>12.1%}"
+            f"{row['hytl_reset_ms']:>7.2f}ms{row['stock_reset_ms']:>7.2f}ms{row['stock_hard_reset_ms']:>7.0f}ms"
+            f"{row['hytl_construct_s']:>7.2f}s{row['stock_construct_s']:>7.2f}s"
         )
-    print("(reset ratio = stock time / HyTL time; > 1 means HyTL resets faster)")
+    print(
+        "HyTL: random primitives, fast loop; stock: robosuite env.step, random actions; raw limit: "
+        "mj_step on the same model / substeps.\nTargets: HyTL/stock >= 3x, HyTL/limit >= 50 %, "
+        "HyTL reset <= 5 ms (reset: median; hard: stock hard_reset=True; build: construction)."
+    )
+    if args.vec_seconds > 0:
+        single, vectorised = bench_vec(args.vec_task, args.workers, args.vec_seconds, args.seed)
+        print(
+            f"\n{args.vec_task}, random flattened actions, low-level steps/s in total: one env {single:.1f}, "
+            f"SubprocVecEnv({args.workers}) {vectorised:.1f}: {vectorised / single:.2f}x (target >= 1.7x)"
+        )
+    print(f"load avg after: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,9 @@
 """Benchmark: gradient steps/s of the ``hytl`` preset vs plain SB3 SAC, and replay memory for 1e6.
 
+A third model, the ``maple`` preset (the same hybrid SAC without formula encoder or waypoints),
+separates the cost of the hybrid method (the exact expectation over the K primitives in the
+actor loss) from the cost of HyTL's Transformer and planner.
+
 Both models train from replay buffers filled with the same synthetic transitions shaped like
 HyTL-Lift-v0's (Dict ``state`` (21,) float32 + ``ltl`` (32,) int16 token ids of a few distinct
 formulas + the current ``waypoint``; 13-d flattened hybrid action), with the same network widths
@@ -102,6 +106,9 @@ def main() -> None:
     hytl = make_model(
         "hytl", LiftShapedEnv(), buffer_size=args.transitions, batch_size=args.batch_size, seed=0
     )
+    maple = make_model(
+        "maple", LiftShapedEnv(), buffer_size=args.transitions, batch_size=args.batch_size, seed=0
+    )
     sac = SAC(
         "MultiInputPolicy",
         LiftShapedEnv(with_waypoint=True),  # the same observations the hytl critic sees
@@ -110,23 +117,26 @@ def main() -> None:
         policy_kwargs={"net_arch": [256, 256]},
         seed=0,
     )
-    for model in (hytl, sac):
+    models = {"hytl": hytl, "maple": maple, "sac": sac}
+    for model in models.values():
         model.set_logger(configure(None, []))
         fill(model.replay_buffer, args.transitions, rng)
         model.train(gradient_steps=5, batch_size=args.batch_size)  # warm-up
 
-    rates: dict[str, list[float]] = {"hytl": [], "sac": []}
+    rates: dict[str, list[float]] = {name: [] for name in models}
     for _ in range(args.rounds):
-        rates["hytl"].append(steps_per_second(hytl, args.steps, args.batch_size))
-        rates["sac"].append(steps_per_second(sac, args.steps, args.batch_size))
-    hytl_rate, sac_rate = (float(np.median(rates[name])) for name in ("hytl", "sac"))
+        for name, model in models.items():
+            rates[name].append(steps_per_second(model, args.steps, args.batch_size))
+    hytl_rate, maple_rate, sac_rate = (float(np.median(rates[name])) for name in models)
 
     million = DictReplayBuffer(1_000_000, hytl.policy.observation_space, hytl.action_space, device="cpu")
     memory_gb = replay_bytes(million) / 1e9  # np.zeros is lazy: nothing is touched here
     print(f"torch threads {args.threads}, batch {args.batch_size}, 256x256 networks")
     print(f"hytl preset     : {hytl_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['hytl'], 1)})")
+    print(f"maple preset    : {maple_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['maple'], 1)})")
     print(f"plain SB3 SAC   : {sac_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['sac'], 1)})")
     print(f"ratio hytl/sac  : {hytl_rate / sac_rate:.2f}  (target >= 0.8)")
+    print(f"ratio hytl/maple: {hytl_rate / maple_rate:.2f}  (cost of the Transformer and the planner)")
     print(
         f"replay buffer, 1e6 transitions (hytl obs: state f32, ltl int16, waypoint f32): {memory_gb:.3f} GB"
     )

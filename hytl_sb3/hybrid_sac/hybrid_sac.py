@@ -497,7 +497,7 @@ class HybridSAC(SAC):
         self._update_learning_rate([self.policy.optimizer, self.ent_coef_optimizer])
         policy, num_primitives = self.policy, self.num_primitives
         all_primitives = th.eye(num_primitives, device=self.device)
-        logs: dict[str, list[float]] = collections.defaultdict(list)
+        logs: dict[str, list[th.Tensor]] = collections.defaultdict(list)
 
         for gradient_step in range(gradient_steps):
             target_discrete, target_continuous = self.target_entropies()
@@ -571,22 +571,26 @@ class HybridSAC(SAC):
                     ):
                         target_param.mul_(1 - self.tau).add_(param, alpha=self.tau)
 
-            logs["critic_loss"].append(critic_loss.item())
-            logs["actor_loss"].append(actor_loss.item())
-            logs["ent_coef_discrete"].append(ent_coef_discrete.item())
-            logs["ent_coef_continuous"].append(ent_coef_continuous.item())
-            logs["ent_coef_discrete_loss"].append(ent_coef_discrete_loss.item())
-            logs["ent_coef_continuous_loss"].append(ent_coef_continuous_loss.item())
-            logs["entropy_discrete"].append(-neg_entropy_discrete.mean().item())
-            logs["entropy_continuous"].append(-neg_entropy_continuous.mean().item())
-            logs["q_value"].append(current_q.mean().item())
+            # Kept on the device and read once after the loop: a per-step .item() would wait for
+            # the device at every gradient step (issue 7).
+            logs["critic_loss"].append(critic_loss.detach())
+            logs["actor_loss"].append(actor_loss.detach())
+            logs["ent_coef_discrete"].append(ent_coef_discrete.reshape(()))
+            logs["ent_coef_continuous"].append(ent_coef_continuous.reshape(()))
+            logs["ent_coef_discrete_loss"].append(ent_coef_discrete_loss.detach())
+            logs["ent_coef_continuous_loss"].append(ent_coef_continuous_loss.detach())
+            logs["entropy_discrete"].append(-neg_entropy_discrete.mean())
+            logs["entropy_continuous"].append(-neg_entropy_continuous.mean())
+            logs["q_value"].append(current_q.detach().mean())
 
         self._n_updates += gradient_steps
         planner_loss = self._train_planner()
         target_discrete, target_continuous = self.target_entropies()
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        for key, values in logs.items():
-            self.logger.record(f"train/{key}", float(np.mean(values)))
+        if logs:
+            values_per_key = th.stack([th.stack(values) for values in logs.values()]).cpu().tolist()
+            for key, values in zip(logs, values_per_key, strict=True):
+                self.logger.record(f"train/{key}", float(np.mean(values)))
         self.logger.record("train/target_entropy_discrete", target_discrete)
         self.logger.record("train/target_entropy_continuous", target_continuous)
         if planner_loss is not None:
