@@ -6,13 +6,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
 from robosuite.models.objects import BoxObject, CompositeObject
 from robosuite.models.tasks import ManipulationTask
-from robosuite.utils.mjcf_utils import CustomMaterial, array_to_string
+from robosuite.utils.mjcf_utils import array_to_string
 from robosuite.utils.placement_samplers import UniformRandomSampler
 
-from hytl_envs.tasks.models.common import TABLE_FULL_SIZE, TABLE_OFFSET, HyTLTaskModel, xyzw
+from hytl_envs.tasks.models.common import (
+    TABLE_FULL_SIZE,
+    TABLE_OFFSET,
+    HyTLTaskModel,
+    box_assembly,
+    wood_material,
+    xyzw,
+)
 
 #: Table body centre (the bin and the storage patch are children of the table body).
 TABLE_BODY_POS = np.array(TABLE_OFFSET) - np.array((0.0, 0.0, TABLE_FULL_SIZE[2] / 2))
@@ -61,17 +67,6 @@ class CleanupStages(NamedTuple):
     hover: float  # lift + 0.2 (1 - tanh(10 ‖bin_xy - spam_xy‖))
     pnp: float  # 1 with spam in the bin, else max(reach, grasp, lift, hover)
     push: float  # 1 - tanh(5 ‖jello_xy - target_xy‖)
-
-
-def _wood(texture: str, name: str) -> CustomMaterial:
-    """One of robosuite's wood textures as a cube-mapped material (as robosuite's Stack)."""
-    return CustomMaterial(
-        texture=texture,
-        tex_name=name,
-        mat_name=f"{name}_mat",
-        tex_attrib={"type": "cube"},
-        mat_attrib={"texrepeat": "1 1", "specular": "0.4", "shininess": "0.1"},
-    )
 
 
 class HyTLCleanupTask(HyTLTaskModel, ManipulationEnv):
@@ -123,29 +118,12 @@ class HyTLCleanupTask(HyTLTaskModel, ManipulationEnv):
 
     def _load_model(self) -> None:
         super()._load_model()
-        xpos = self.robots[0].robot_model.base_xpos_offset["table"](self.table_full_size[0])
-        self.robots[0].robot_model.set_base_xpos(xpos)
+        arena = self._table_arena()
 
-        arena = TableArena(
-            table_full_size=self.table_full_size,
-            table_friction=self.table_friction,
-            table_offset=self.table_offset,
+        self.bin = box_assembly(
+            "bin", BIN_GEOMS, (0.11, 0.16, 0.05), ["bin_wood_mat"] * len(BIN_GEOMS), BIN_FRICTION, joints=None
         )
-        arena.set_origin([0, 0, 0])
-
-        self.bin = CompositeObject(
-            name="bin",
-            total_size=(0.11, 0.16, 0.05),
-            geom_types=["box"] * len(BIN_GEOMS),
-            geom_sizes=[size for _, size, _ in BIN_GEOMS],
-            geom_locations=[pos for _, _, pos in BIN_GEOMS],
-            geom_names=[name for name, _, _ in BIN_GEOMS],
-            geom_materials=["bin_wood_mat"] * len(BIN_GEOMS),
-            geom_frictions=[BIN_FRICTION] * len(BIN_GEOMS),
-            locations_relative_to_center=True,
-            joints=None,
-        )
-        self.bin.append_material(_wood("WoodDark", "bin_wood"))
+        self.bin.append_material(wood_material("WoodDark", "bin_wood"))
         # The push-target disc in the storage frame, just above the patch's top face.
         push_target_local = (
             PUSH_TARGET_XY[0] - TABLE_BODY_POS[0] - STORAGE_TABLE_POS[0],
@@ -172,14 +150,14 @@ class HyTLCleanupTask(HyTLTaskModel, ManipulationEnv):
             name="spam",
             size=SPAM_HALF_SIZE,
             rgba=(0.8, 0.1, 0.1, 1.0),
-            material=_wood("WoodRed", "spam_wood"),
+            material=wood_material("WoodRed", "spam_wood"),
             density=OBJECT_DENSITY,
         )
         self.jello = BoxObject(
             name="jello",
             size=JELLO_HALF_SIZE,
             rgba=(0.1, 0.7, 0.1, 1.0),
-            material=_wood("WoodGreen", "jello_wood"),
+            material=wood_material("WoodGreen", "jello_wood"),
             density=OBJECT_DENSITY,
         )
         objects = [self.spam, self.jello]
@@ -212,9 +190,6 @@ class HyTLCleanupTask(HyTLTaskModel, ManipulationEnv):
         self.spam_body_id = self.sim.model.body_name2id(self.spam.root_body)
         self.jello_body_id = self.sim.model.body_name2id(self.jello.root_body)
         self.bin_body_id = self.sim.model.body_name2id(self.bin.root_body)
-
-    def _setup_observables(self) -> dict[str, Any]:
-        return self._add_object_state_observable(super()._setup_observables())
 
     def _reset_internal(self) -> None:
         super()._reset_internal()

@@ -7,10 +7,13 @@ it first, before the robosuite class it builds on.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
+from robosuite.models.arenas import TableArena
+from robosuite.models.objects import CompositeObject
+from robosuite.utils.mjcf_utils import CustomMaterial
 from robosuite.utils.observables import Observable, sensor
 from robosuite.utils.placement_samplers import ObjectPositionSampler
 
@@ -53,6 +56,44 @@ def with_defaults(kwargs: Mapping[str, Any]) -> dict[str, Any]:
 def xyzw(quat_wxyz: np.ndarray) -> np.ndarray:
     """MuJoCo's (w, x, y, z) quaternion in robosuite's observation order (x, y, z, w)."""
     return np.asarray(quat_wxyz)[[1, 2, 3, 0]]
+
+
+def wood_material(texture: str, name: str) -> CustomMaterial:
+    """One of robosuite's wood textures as a cube-mapped material (as robosuite's Stack)."""
+    return CustomMaterial(
+        texture=texture,
+        tex_name=name,
+        mat_name=f"{name}_mat",
+        tex_attrib={"type": "cube"},
+        mat_attrib={"texrepeat": "1 1", "specular": "0.4", "shininess": "0.1"},
+    )
+
+
+def box_assembly(
+    name: str,
+    geoms: Sequence[tuple[str, Sequence[float], Sequence[float]]],
+    total_size: Sequence[float],
+    materials: Sequence[str],
+    friction: Sequence[float],
+    **kwargs: Any,
+) -> CompositeObject:
+    """A rigid object made of boxes, from ``(geom name, half size, centre)`` triples.
+
+    :param materials: one material name per geom
+    :param kwargs: further ``CompositeObject`` arguments (``joints=None`` for a fixture, density...)
+    """
+    return CompositeObject(
+        name=name,
+        total_size=tuple(total_size),
+        geom_types=["box"] * len(geoms),
+        geom_sizes=[size for _, size, _ in geoms],
+        geom_locations=[pos for _, _, pos in geoms],
+        geom_names=[geom_name for geom_name, _, _ in geoms],
+        geom_materials=list(materials),
+        geom_frictions=[tuple(friction)] * len(geoms),
+        locations_relative_to_center=True,
+        **kwargs,
+    )
 
 
 class HyTLTaskModel:
@@ -125,6 +166,21 @@ class HyTLTaskModel:
         self.use_object_obs = kwargs.pop("use_object_obs", True)
         self.placement_initializer = kwargs.pop("placement_initializer", None)
         return kwargs
+
+    def _table_arena(self) -> TableArena:
+        """Place the robot at the table and build MAPLE's table (tasks built on ``ManipulationEnv``)."""
+        robot_model = self.robots[0].robot_model
+        robot_model.set_base_xpos(robot_model.base_xpos_offset["table"](self.table_full_size[0]))
+        arena = TableArena(
+            table_full_size=self.table_full_size,
+            table_friction=self.table_friction,
+            table_offset=self.table_offset,
+        )
+        arena.set_origin([0, 0, 0])
+        return arena
+
+    def _setup_observables(self) -> dict[str, Observable]:
+        return self._add_object_state_observable(super()._setup_observables())  # type: ignore[misc]
 
     def _place_objects(self) -> None:
         """Set every sampled object's free joint (robosuite's ``_reset_internal`` pattern)."""

@@ -6,13 +6,18 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import TableArena
-from robosuite.models.objects import CompositeObject
 from robosuite.models.tasks import ManipulationTask
-from robosuite.utils.mjcf_utils import CustomMaterial, array_to_string
+from robosuite.utils.mjcf_utils import array_to_string
 from robosuite.utils.placement_samplers import UniformRandomSampler
 
-from hytl_envs.tasks.models.common import TABLE_FULL_SIZE, TABLE_OFFSET, HyTLTaskModel, xyzw
+from hytl_envs.tasks.models.common import (
+    TABLE_FULL_SIZE,
+    TABLE_OFFSET,
+    HyTLTaskModel,
+    box_assembly,
+    wood_material,
+    xyzw,
+)
 
 #: Table body centre (the block is a child of the table body).
 TABLE_BODY_POS = np.array(TABLE_OFFSET) - np.array((0.0, 0.0, TABLE_FULL_SIZE[2] / 2))
@@ -71,16 +76,6 @@ class PegStages(NamedTuple):
     insert: float  # 1 on success
 
 
-def _material(texture: str, name: str) -> CustomMaterial:
-    return CustomMaterial(
-        texture=texture,
-        tex_name=name,
-        mat_name=f"{name}_mat",
-        tex_attrib={"type": "cube"},
-        mat_attrib={"texrepeat": "1 1", "specular": "0.4", "shininess": "0.1"},
-    )
-
-
 class HyTLPegInsertionTask(HyTLTaskModel, ManipulationEnv):
     """MAPLE's single-arm Peg Insertion: grasp the peg by its handle, push it into the hole.
 
@@ -134,49 +129,33 @@ class HyTLPegInsertionTask(HyTLTaskModel, ManipulationEnv):
 
     def _load_model(self) -> None:
         super()._load_model()
-        xpos = self.robots[0].robot_model.base_xpos_offset["table"](self.table_full_size[0])
-        self.robots[0].robot_model.set_base_xpos(xpos)
+        arena = self._table_arena()
 
-        arena = TableArena(
-            table_full_size=self.table_full_size,
-            table_friction=self.table_friction,
-            table_offset=self.table_offset,
-        )
-        arena.set_origin([0, 0, 0])
-
-        self.block = CompositeObject(
-            name="block",
-            total_size=(0.08, 0.2, 0.1),
-            geom_types=["box"] * len(BLOCK_GEOMS),
-            geom_sizes=[size for _, size, _ in BLOCK_GEOMS],
-            geom_locations=[pos for _, _, pos in BLOCK_GEOMS],
-            geom_names=[name for name, _, _ in BLOCK_GEOMS],
-            geom_materials=["block_wood_mat"] * len(BLOCK_GEOMS),
-            geom_frictions=[BLOCK_FRICTION] * len(BLOCK_GEOMS),
-            locations_relative_to_center=True,
+        self.block = box_assembly(
+            "block",
+            BLOCK_GEOMS,
+            (0.08, 0.2, 0.1),
+            ["block_wood_mat"] * len(BLOCK_GEOMS),
+            BLOCK_FRICTION,
             joints=None,
         )
-        self.block.append_material(_material("WoodLight", "block_wood"))
+        self.block.append_material(wood_material("WoodLight", "block_wood"))
         block_body = self.block.get_obj()
         block_body.set("pos", array_to_string(np.array(BLOCK_POS) - TABLE_BODY_POS))
         block_body.set("quat", array_to_string(BLOCK_QUAT_WXYZ))
         arena.table_body.append(block_body)
 
-        self.peg = CompositeObject(
-            name="peg",
-            total_size=(0.125, 0.02, 0.02),  # half-extents from the origin (the handle end)
-            geom_types=["box"] * len(PEG_GEOMS),
-            geom_sizes=[size for _, size, _ in PEG_GEOMS],
-            geom_locations=[pos for _, _, pos in PEG_GEOMS],
-            geom_names=[name for name, _, _ in PEG_GEOMS],
-            geom_materials=["peg_shaft_wood_mat", "peg_handle_wood_mat"],
-            geom_frictions=[PEG_FRICTION] * len(PEG_GEOMS),
+        self.peg = box_assembly(
+            "peg",
+            PEG_GEOMS,
+            (0.125, 0.02, 0.02),  # half-extents from the origin (the handle end)
+            ["peg_shaft_wood_mat", "peg_handle_wood_mat"],
+            PEG_FRICTION,
             geom_condims=[PEG_CONDIM] * len(PEG_GEOMS),
             density=PEG_DENSITY,
-            locations_relative_to_center=True,
         )
-        self.peg.append_material(_material("WoodLight", "peg_shaft_wood"))
-        self.peg.append_material(_material("WoodGreen", "peg_handle_wood"))
+        self.peg.append_material(wood_material("WoodLight", "peg_shaft_wood"))
+        self.peg.append_material(wood_material("WoodGreen", "peg_handle_wood"))
 
         if self.placement_initializer is None:
             self.placement_initializer = UniformRandomSampler(
@@ -208,9 +187,6 @@ class HyTLPegInsertionTask(HyTLTaskModel, ManipulationEnv):
         self.block_body_id = self.sim.model.body_name2id(self.block.root_body)
         self.handle_geom = self.peg.correct_naming("handle")
         self.handle_geom_id = self.sim.model.geom_name2id(self.handle_geom)
-
-    def _setup_observables(self) -> dict[str, Any]:
-        return self._add_object_state_observable(super()._setup_observables())
 
     def _reset_internal(self) -> None:
         super()._reset_internal()
