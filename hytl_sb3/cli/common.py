@@ -18,7 +18,7 @@ import json
 import platform
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -183,6 +183,19 @@ def model_path(run_dir: str | Path, checkpoint: str | None = None) -> Path:
         return latest_checkpoint(run_dir) / "model.zip"
     except CheckpointError as error:
         raise UsageError(f"{run_dir} has neither {FINAL_MODEL} nor a checkpoint: {error}") from error
+
+
+def console_entry(run: Callable[[Sequence[str] | None], Any]) -> Callable[[Sequence[str] | None], None]:
+    """The console-script ``main`` of a tool: ``run(argv)``, a :class:`UsageError` as exit status 2."""
+
+    def main(argv: Sequence[str] | None = None) -> None:
+        try:
+            run(argv)
+        except UsageError as error:
+            fail(str(error))
+
+    main.__doc__ = f"Console entry point of {run.__module__}."
+    return main
 
 
 def fail(message: str) -> None:

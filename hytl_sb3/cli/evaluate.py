@@ -25,7 +25,14 @@ from typing import Any
 
 import numpy as np
 
-from hytl_sb3.cli.common import UsageError, fail, make_vec_env, model_path, preset_from_json, read_run_config
+from hytl_sb3.cli.common import (
+    UsageError,
+    console_entry,
+    make_vec_env,
+    model_path,
+    preset_from_json,
+    read_run_config,
+)
 
 #: Episodes of an evaluation start from seeds no training or periodic evaluation used.
 FRESH_SEED_OFFSET = 1_000_000
@@ -146,12 +153,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     return report
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Console entry point."""
-    try:
-        run(argv)
-    except UsageError as error:
-        fail(str(error))
+main = console_entry(run)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,14 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from hytl_sb3.cli.common import UsageError, fail, make_vec_env, model_path, preset_from_json, read_run_config
+from hytl_sb3.cli.common import (
+    UsageError,
+    console_entry,
+    make_vec_env,
+    model_path,
+    preset_from_json,
+    read_run_config,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -119,12 +126,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     return results
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Console entry point."""
-    try:
-        run(argv)
-    except UsageError as error:
-        fail(str(error))
+main = console_entry(run)
 
 
 if __name__ == "__main__":

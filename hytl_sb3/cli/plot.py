@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from hytl_envs.registration import MAX_TASK_REWARD
-from hytl_sb3.cli.common import UsageError, fail, read_evaluations, read_run_config
+from hytl_sb3.cli.common import UsageError, console_entry, read_evaluations, read_run_config
 from hytl_sb3.metrics import steps_to_fraction_of_final
 from hytl_sb3.plots import mean_and_std_on_grid, plot_learning_curves
 
@@ -112,12 +112,7 @@ def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
     return rows
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Console entry point."""
-    try:
-        run(argv)
-    except UsageError as error:
-        fail(str(error))
+main = console_entry(run)
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ from hytl_sb3.cli.common import (
     UsageError,
     check_env_id,
     check_preset,
-    fail,
+    console_entry,
     make_vec_env,
     package_versions,
     preset_from_json,
@@ -340,12 +340,7 @@ def train(argv: Sequence[str] | None = None) -> Path:
     return run_dir
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Console entry point."""
-    try:
-        train(argv)
-    except UsageError as error:
-        fail(str(error))
+main = console_entry(train)
 
 
 if __name__ == "__main__":
