@@ -224,3 +224,22 @@ def test_eval_renders_a_gif(runs: dict[tuple[str, int], Path], tmp_path: Path) -
     with Image.open(video) as image:
         assert image.size == (256, 256)
         assert image.n_frames > 1
+
+
+def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
+    from hytl_sb3.cli.common import UsageError
+    from hytl_sb3.cli.train import resolve
+
+    (tmp_path / "run.toml").write_text("steps = 500\nseed = 4\nbatch_size = 64\nnet_arch = [32, 32]\n")
+    (tmp_path / "run.yaml").write_text("algo: maple\nlearning_rate: 0.001\n")
+    options, _ = resolve(["--env", "HyTL-Lift-v0", "--algo", "hytl", "--config", str(tmp_path / "run.toml")])
+    assert (options["steps"], options["seed"]) == (500, 4)
+    assert options["preset_overrides"] == {"batch_size": 64, "net_arch": [32, 32]}
+    options, _ = resolve(
+        ["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "run.yaml"), "--learning-rate", "0.01"]
+    )
+    assert options["algo"] == "maple"
+    assert options["preset_overrides"] == {"learning_rate": "0.01"}  # the command line wins
+    (tmp_path / "bad.yaml").write_text("batch_sise: 64\n")
+    with pytest.raises(UsageError, match=r"unknown option.*--batch-sise.*valid options:.*--batch-size"):
+        resolve(["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "bad.yaml")])
