@@ -204,6 +204,10 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
     _image_size(out)
     assert "| HyTL-Lift-v0 | hytl | 2 |" in out.with_suffix(".md").read_text()
     assert out.with_suffix(".csv").is_file()
+    # a folder holding runs (a sweep folder, say) is searched for them; files in it are passed over
+    parent = next(iter(runs.values())).parent
+    (parent / "summary.csv").write_text("not a run\n")
+    assert plot.run([str(parent), str(parent / "summary.csv"), "--out", str(tmp_path / "again.png")]) == rows
 
 
 def test_console_scripts_are_installed() -> None:

@@ -1,6 +1,7 @@
 """``hytl-plot``: the paper's learning-curve figure and its table, from any number of runs.
 
     hytl-plot runs/*/ --out figure.png
+    hytl-plot sweeps/paper/* --out figure.png     # folders are searched for the runs they hold
 
 Runs are grouped by task and method (from each run's ``config.json``). Each panel is one task:
 the periodic evaluation's mean per-primitive-call reward (the paper's y-axis, rlkit's
@@ -22,17 +23,34 @@ from typing import Any
 import numpy as np
 
 from hytl_envs.registration import MAX_TASK_REWARD
-from hytl_sb3.cli.common import UsageError, console_entry, read_evaluations, read_run_config
+from hytl_sb3.cli.common import CONFIG_FILE, UsageError, console_entry, read_evaluations, read_run_config
 from hytl_sb3.metrics import steps_to_fraction_of_final
 from hytl_sb3.plots import mean_and_std_on_grid, plot_learning_curves
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hytl-plot", description="Learning curves of hytl-train runs.")
-    parser.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR")
+    parser.add_argument(
+        "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run folders, or folders holding them"
+    )
     parser.add_argument("--out", type=Path, required=True, metavar="FILE.png")
     parser.add_argument("--smoothing", type=int, default=5, help="moving-average window for the 90%% steps")
     return parser
+
+
+def find_runs(paths: Sequence[Path]) -> list[Path]:
+    """The run folders among ``paths``: each path that is one, and every run folder below the others.
+
+    Files and folders without runs (a sweep's ``summary.csv``, ``logs/``) are passed over, so
+    ``hytl-plot SWEEP_DIR/*`` works however a sweep nests its runs.
+    """
+    runs: list[Path] = []
+    for path in paths:
+        if (path / CONFIG_FILE).is_file():
+            runs.append(path)
+        elif path.is_dir():
+            runs += sorted(config.parent for config in path.rglob(CONFIG_FILE))
+    return list(dict.fromkeys(runs))
 
 
 def collect(run_dirs: Sequence[Path]) -> dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]]:
@@ -102,7 +120,12 @@ def write_tables(rows: list[dict[str, Any]], stem: Path) -> tuple[Path, Path]:
 def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """Run ``hytl-plot``; returns the summary rows."""
     args = build_parser().parse_args(argv)
-    curves = collect(args.run_dirs)
+    run_dirs = find_runs(args.run_dirs)
+    if not run_dirs:
+        raise UsageError(
+            f"no hytl-train run folder (with {CONFIG_FILE}) in {', '.join(map(str, args.run_dirs))}"
+        )
+    curves = collect(run_dirs)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     plot_learning_curves(curves, args.out, ylabel="normalized reward per primitive call")
     rows = summarise(curves, args.smoothing)

@@ -11,7 +11,7 @@ subprocess (with its own env processes), submitted as a Ray task that requests t
 that cluster (every node needs this package installed and ``SWEEP_DIR`` on a shared file system).
 
 Run folders: ``SWEEP_DIR/TASK/METHOD/seed_S`` (standard hytl-train run folders; the figure is
-``hytl-plot SWEEP_DIR/*/*/seed_* --out figure.png``). Beside them: ``summary.csv`` and
+``hytl-plot SWEEP_DIR/* --out figure.png``). Beside them: ``summary.csv`` and
 ``summary.md`` (per task and method), ``sweep.json`` (the grid and command), ``logs/`` (each
 trial's hytl-train output) and ``trials/`` (each trial's hytl-train config file).
 
@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hytl-sweep",
         description="Run a grid of hytl-train runs (methods × tasks × seeds) on Ray, resumably.",
-        epilog="Run folders: SWEEP_DIR/TASK/METHOD/seed_S; figure: hytl-plot SWEEP_DIR/*/*/seed_* --out fig.png",
+        epilog="Run folders: SWEEP_DIR/TASK/METHOD/seed_S; figure: hytl-plot SWEEP_DIR/* --out fig.png",
     )
     parser.add_argument("config", type=Path, metavar="CONFIG", help="sweep file (.toml, .yaml)")
     parser.add_argument("--out", type=Path, required=True, metavar="SWEEP_DIR", help="sweep folder")
@@ -227,7 +227,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     rows = summarise_sweep(trials, sweep_dir)
     csv_path, markdown_path = write_summary(rows, sweep_dir)
     print(markdown_path.read_text(), end="")
-    print(f"wrote {csv_path} and {markdown_path}; figure: hytl-plot {sweep_dir}/*/*/seed_* --out figure.png")
+    print(f"wrote {csv_path} and {markdown_path}; figure: hytl-plot {sweep_dir}/* --out figure.png")
     counts = {status: list(statuses.values()).count(status) for status in sorted(set(statuses.values()))}
     print(f"hytl-sweep: {', '.join(f'{count} {status}' for status, count in counts.items())}", flush=True)
     result = {"statuses": statuses, "skipped": skipped, "rows": rows}
