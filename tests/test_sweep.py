@@ -246,6 +246,6 @@ def test_finished_sweep_does_no_work(story: dict[str, Any]) -> None:
 
 
 def test_hytl_plot_draws_the_sweep(story: dict[str, Any], tmp_path: Path) -> None:
-    runs = sorted(glob.glob(str(story["out"] / "*" / "*" / "seed_*")))
-    rows = plot.run([*runs, "--out", str(tmp_path / "figure.png")])
+    entries = sorted(glob.glob(str(story["out"] / "*")))  # hytl-plot SWEEP_DIR/*
+    rows = plot.run([*entries, "--out", str(tmp_path / "figure.png")])
     assert {(row["method"], row["runs"]) for row in rows} == {("hytl", 2), ("maple", 2)}
