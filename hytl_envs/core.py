@@ -17,6 +17,7 @@ robosuite is imported lazily (inside methods), so importing this module stays ch
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, SupportsFloat
 
@@ -78,7 +79,16 @@ class RobosuiteArm:
         self._arm_name = self._robot.arms[0]
         self._site_id = self._robot.eef_site_id[self._arm_name]
         self._action = np.zeros(self._robot.action_dim)
-        self._controller = FastController(sim_env, fast=fast)
+        try:
+            self._controller: Any = FastController(sim_env, fast=fast)
+        except RuntimeError as error:
+            # The compiled loop needs Linux and numpy's bundled OpenBLAS (to reproduce np.dot
+            # bit for bit); elsewhere fall back to robosuite's own step, which is exact too.
+            if fast:
+                warnings.warn(
+                    f"fast low-level loop unavailable ({error}); using robosuite's env.step", stacklevel=3
+                )
+            self._controller = _RobosuiteStep(sim_env, reason=str(error))
 
     @property
     def fast(self) -> bool:
@@ -105,6 +115,26 @@ class RobosuiteArm:
         action[3:6] = primitives.top_down_rotvec(goal_yaw)
         action[6] = gripper
         self._controller.step(action)
+
+
+class _RobosuiteStep:
+    """The control step of robosuite's ``env.step``, where the compiled loop is unavailable."""
+
+    def __init__(self, sim_env: Any, reason: str) -> None:
+        self._sim_env = sim_env
+        self._reason = reason
+
+    @property
+    def fast(self) -> bool:
+        return False
+
+    @fast.setter
+    def fast(self, value: bool) -> None:
+        if value:
+            raise RuntimeError(f"the fast low-level loop is unavailable here: {self._reason}")
+
+    def step(self, action: np.ndarray) -> None:
+        self._sim_env.step(action)
 
 
 class HyTLEnv(gymnasium.Env):

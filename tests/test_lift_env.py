@@ -257,3 +257,22 @@ def test_render_rgb_array():
         assert frame.std() > 5  # a scene, not a blank buffer
     finally:
         env.close()
+
+
+def test_without_the_compiled_loop_the_env_falls_back_to_robosuite_step(monkeypatch):
+    """Where numpy's OpenBLAS cannot be found (not Linux, another BLAS), the env still works."""
+    from hytl_envs.simulation import fast_control
+
+    def unavailable():
+        raise RuntimeError("FastController needs numpy's bundled OpenBLAS; none is loaded from site-packages")
+
+    monkeypatch.setattr(fast_control, "c_functions", unavailable)
+    with pytest.warns(UserWarning, match="fast low-level loop unavailable"):
+        fallback = gymnasium.make("HyTL-Lift-v0").unwrapped
+    assert fallback._arm.fast is False
+    fallback.reset(seed=3)
+    *_, info = fallback.step(fallback.encode_action("reach", target=np.array([0.0, 0.0, 0.9])))
+    assert info["low_level_steps"] >= 1
+    with pytest.raises(RuntimeError, match="unavailable here"):
+        fallback._arm.fast = True
+    fallback.close()
