@@ -233,33 +233,43 @@ def make_flat_env(env_id: str, seed: int) -> Callable[[], gymnasium.Env]:
     return factory
 
 
-def vec_steps_per_second(vec_env: Any, seconds: float, seed: int) -> float:
-    """Total low-level steps/s of ``vec_env`` stepping random actions (auto-resets included)."""
+def vec_steps_per_second(vec_env: Any, seconds: float, seed: int) -> tuple[float, float]:
+    """Total low-level steps/s of ``vec_env`` stepping random actions (auto-resets included).
+
+    Also returns the synchronous efficiency ``Σ steps / (n_envs · Σ max steps)``: a vector step
+    waits for its longest primitive (1 to 25 low-level steps), so n workers cannot beat
+    n × that efficiency whatever the cores.
+    """
     vec_env.action_space.seed(seed)
     vec_env.reset()
     for _ in range(10):  # warm-up (numba cache load in each worker)
         vec_env.step(np.stack([vec_env.action_space.sample() for _ in range(vec_env.num_envs)]))
-    steps, start = 0, time.perf_counter()
+    steps, slowest, start = 0, 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         actions = np.stack([vec_env.action_space.sample() for _ in range(vec_env.num_envs)])
         _, _, _, infos = vec_env.step(actions)
-        steps += sum(info["low_level_steps"] for info in infos)
-    return steps / (time.perf_counter() - start)
+        lengths = [info["low_level_steps"] for info in infos]
+        steps += sum(lengths)
+        slowest += max(lengths)
+    return steps / (time.perf_counter() - start), steps / (vec_env.num_envs * slowest)
 
 
-def bench_vec(env_id: str, workers: int, seconds: float, seed: int) -> tuple[float, float]:
-    """(one env in this process, ``SubprocVecEnv`` of ``workers``): low-level steps/s, alternated twice."""
+def bench_vec(env_id: str, workers: int, seconds: float, seed: int) -> tuple[float, float, float]:
+    """(one env in this process, ``SubprocVecEnv`` of ``workers``): low-level steps/s, alternated
+    twice, and the vector env's synchronous efficiency."""
     one = DummyVecEnv([make_flat_env(env_id, seed)])
     many = SubprocVecEnv([make_flat_env(env_id, seed + i) for i in range(workers)], start_method="fork")
-    single_rates, vec_rates = [], []
+    single_rates, vec_rates, efficiencies = [], [], []
     try:
         for _ in range(2):
-            single_rates.append(vec_steps_per_second(one, seconds / 2, seed))
-            vec_rates.append(vec_steps_per_second(many, seconds / 2, seed))
+            single_rates.append(vec_steps_per_second(one, seconds / 2, seed)[0])
+            rate, efficiency = vec_steps_per_second(many, seconds / 2, seed)
+            vec_rates.append(rate)
+            efficiencies.append(efficiency)
     finally:
         one.close()
         many.close()
-    return float(np.mean(single_rates)), float(np.mean(vec_rates))
+    return float(np.mean(single_rates)), float(np.mean(vec_rates)), float(np.mean(efficiencies))
 
 
 def main() -> None:
@@ -305,10 +315,11 @@ def main() -> None:
         "HyTL reset <= 5 ms (reset: median; hard: stock hard_reset=True; build: construction)."
     )
     if args.vec_seconds > 0:
-        single, vectorised = bench_vec(args.vec_task, args.workers, args.vec_seconds, args.seed)
+        single, vectorised, efficiency = bench_vec(args.vec_task, args.workers, args.vec_seconds, args.seed)
         print(
             f"\n{args.vec_task}, random flattened actions, low-level steps/s in total: one env {single:.1f}, "
-            f"SubprocVecEnv({args.workers}) {vectorised:.1f}: {vectorised / single:.2f}x (target >= 1.7x)"
+            f"SubprocVecEnv({args.workers}) {vectorised:.1f}: {vectorised / single:.2f}x (target >= 1.7x); "
+            f"synchronous efficiency {efficiency:.2f}, so at most {args.workers * efficiency:.2f}x on idle cores"
         )
     print(f"load avg after: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
 
