@@ -26,7 +26,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hytl_envs import primitives
-from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, parse, progress
+from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveConfig
 
 #: Dimensions of the robot part of the state: eef pos (3), eef quat (4), gripper qpos (2), qvel (2).
@@ -79,15 +79,17 @@ class RobosuiteArm:
         self._arm_name = self._robot.arms[0]
         self._site_id = self._robot.eef_site_id[self._arm_name]
         self._action = np.zeros(self._robot.action_dim)
+        if not fast:
+            self._controller: Any = _RobosuiteStep(sim_env, reason="built with fast=False")
+            return
         try:
-            self._controller: Any = FastController(sim_env, fast=fast)
-        except RuntimeError as error:
-            # The compiled loop needs Linux and numpy's bundled OpenBLAS (to reproduce np.dot
-            # bit for bit); elsewhere fall back to robosuite's own step, which is exact too.
-            if fast:
-                warnings.warn(
-                    f"fast low-level loop unavailable ({error}); using robosuite's env.step", stacklevel=3
-                )
+            self._controller = FastController(sim_env, fast=True)
+        except (RuntimeError, ValueError) as error:
+            # The compiled loop needs Linux, numpy's bundled OpenBLAS (to reproduce np.dot bit for
+            # bit) and a single fixed-base arm on OSC_POSE; otherwise robosuite's own step.
+            warnings.warn(
+                f"fast low-level loop unavailable ({error}); using robosuite's env.step", stacklevel=3
+            )
             self._controller = _RobosuiteStep(sim_env, reason=str(error))
 
     @property
@@ -235,7 +237,9 @@ class HyTLEnv(gymnasium.Env):
             horizon=_ROBOSUITE_HORIZON,
             ignore_done=True,
             hard_reset=False,
-            seed=seed,
+            # Model-level randomness (e.g. Lift's cube size) is drawn when the model is built: a
+            # fixed seed makes every instance the same model, so reset(seed=...) alone decides.
+            seed=0 if seed is None else seed,
         )
         # Observations are built here from the simulator state, once per primitive call:
         # robosuite's observables would otherwise be sampled at every control step.
@@ -365,7 +369,7 @@ class HyTLEnv(gymnasium.Env):
                 NaN or infinite values raise ``ValueError``, as do a wrong shape or index.
         """
         if self._needs_reset:
-            raise RuntimeError("call reset() before step()")
+            raise RuntimeError("call reset() before step(): the episode has not started or has ended")
         primitive, params = self._validate_action(action)
         command = primitives.decode(primitive, params, self.primitive_config)
         affordance = primitives.affordance(command, self.keypoints(), self.primitive_config)
@@ -380,6 +384,7 @@ class HyTLEnv(gymnasium.Env):
         success = self._progressed == TRUE
         terminated = success or self._progressed == FALSE
         truncated = not terminated and self._episode_steps >= self.horizon
+        self._needs_reset = terminated or truncated
 
         r_env = self._task_reward()
         r_aff = -self.affordance_penalty * (1.0 - affordance)
@@ -415,7 +420,10 @@ class HyTLEnv(gymnasium.Env):
     def _check_formula(self, ltl: str | Formula) -> Formula:
         known = ", ".join(self.propositions)
         if isinstance(ltl, Formula):
-            formula = ltl
+            try:
+                formula = check_co_safe(to_nnf(ltl))
+            except ValueError as error:
+                raise ValueError(f"invalid ltl={str(ltl)!r}: {error} (task propositions: {known})") from None
         elif isinstance(ltl, str):
             try:
                 formula = parse(ltl)

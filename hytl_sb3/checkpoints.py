@@ -105,6 +105,11 @@ def save_checkpoint(
     root.mkdir(parents=True, exist_ok=True)
     name = f"step_{low_level_steps:09d}"
     final = root / name
+    pointer = root / LATEST
+    if final.is_dir() and pointer.is_file() and json.loads(pointer.read_text()).get("checkpoint") == name:
+        # No env step since this checkpoint (e.g. the periodic one at the budget, then the final
+        # one): the model is the same, and deleting the folder latest.json points to is unsafe.
+        return final
     staging = root / f".{name}.partial"
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir()
@@ -135,9 +140,15 @@ def latest_checkpoint(run_dir: str | Path) -> Path:
         raise CheckpointError(f"{str(run_dir)!r} has no checkpoint (no {pointer})")
     try:
         name = json.loads(pointer.read_text())["checkpoint"]
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise CheckpointError(f"{pointer} is corrupt: {error}") from error
-    return validate_checkpoint(root / name)
+        return validate_checkpoint(root / name)
+    except (json.JSONDecodeError, KeyError, TypeError, CheckpointError) as error:
+        # A damaged pointer or checkpoint: fall back to the newest complete one, if any.
+        for folder in sorted((path for path in root.glob("step_*") if path.is_dir()), reverse=True):
+            try:
+                return validate_checkpoint(folder)
+            except CheckpointError:
+                continue
+        raise CheckpointError(f"{pointer} is corrupt and no complete checkpoint remains: {error}") from error
 
 
 def validate_checkpoint(folder: str | Path) -> Path:

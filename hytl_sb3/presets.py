@@ -68,13 +68,16 @@ class MethodPreset:
     :param tau: target critic update coefficient (1e-3)
     :param gamma: discount per primitive call (0.99)
     :param train_freq: env steps between updates
-    :param gradient_steps: gradient steps per update (MAPLE: 1000 per 3000 low-level steps,
-        about one per primitive call)
+    :param gradient_steps: gradient steps per update (1 per primitive call; MAPLE takes 1000 per
+        3000 low-level steps, about 3 per call at ~10 low-level steps per call: set 3 to match
+        its update ratio at three times the training cost)
     :param ent_coef: ``"auto"`` or ``"auto_<init>"`` for both temperatures
     :param discrete_entropy_scales: ``H̄_k = scale · ln K`` before/after the switch (0.97, 0.5;
         use (0.97, 0.375) for Peg Insertion)
     :param continuous_entropy_targets: ``H̄_p`` before/after the switch (``None``: ``(0, −P)``)
-    :param entropy_switch_steps: gradient steps before the switch (MAPLE: 200 epochs × 1000)
+    :param entropy_switch_steps: gradient steps before the switch. MAPLE switches after 200
+        epochs (600k low-level steps); at one gradient step per call and ~10 low-level steps per
+        call that is ~60k gradient steps (with ``gradient_steps=3``, use 200k as MAPLE)
     :param net_arch: hidden layers of actor networks and Q-networks
     :param n_critics: number of Q-networks
     :param policy_kwargs: further :class:`hytl_sb3.HybridSACPolicy` arguments
@@ -110,7 +113,7 @@ class MethodPreset:
     ent_coef: str = "auto"
     discrete_entropy_scales: tuple[float, float] = (0.97, 0.5)
     continuous_entropy_targets: tuple[float, float] | None = None
-    entropy_switch_steps: int = 200_000
+    entropy_switch_steps: int = 60_000
     net_arch: tuple[int, ...] = (256, 256)
     n_critics: int = 2
     policy_kwargs: dict[str, Any] = field(default_factory=dict)

@@ -68,3 +68,19 @@ def test_missing_corrupt_and_foreign_checkpoints_are_clear_errors(model: SAC, tm
     (folder / "state.json").write_text(json.dumps({"format": "someone-else"}))
     with pytest.raises(CheckpointError, match="foreign checkpoint"):
         latest_checkpoint(tmp_path)
+
+
+def test_a_damaged_newest_checkpoint_falls_back_to_the_previous_one(model: SAC, tmp_path: Path) -> None:
+    older = save_checkpoint(model, tmp_path, 100, {"episodes": 1})
+    newest = save_checkpoint(model, tmp_path, 200, {"episodes": 2})
+    (newest / "model.zip").write_bytes(b"cut short")
+    assert latest_checkpoint(tmp_path) == older
+    (tmp_path / "checkpoints" / "latest.json").write_text("{not json")
+    assert latest_checkpoint(tmp_path) == older
+
+
+def test_saving_twice_at_the_same_step_keeps_the_checkpoint(model: SAC, tmp_path: Path) -> None:
+    first = save_checkpoint(model, tmp_path, 300, {"episodes": 3})
+    written = (first / "model.zip").stat().st_mtime_ns
+    assert save_checkpoint(model, tmp_path, 300, {"episodes": 3}) == first
+    assert (first / "model.zip").stat().st_mtime_ns == written  # not deleted and rewritten

@@ -247,3 +247,15 @@ def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
     (tmp_path / "bad.yaml").write_text("batch_sise: 64\n")
     with pytest.raises(UsageError, match=r"unknown option.*--batch-sise.*valid options:.*--batch-size"):
         resolve(["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "bad.yaml")])
+
+
+def test_resume_refuses_configuration_changes_and_drops_later_evaluations(tmp_path: Path) -> None:
+    from hytl_sb3.cli.common import UsageError
+    from hytl_sb3.cli.train import train, truncate_evaluations
+
+    with pytest.raises(UsageError, match=r"drop --seed, --batch-size"):
+        train(["--resume", str(tmp_path), "--seed", "2", "--batch-size", "64"])
+    evaluations = tmp_path / "evaluations.csv"
+    evaluations.write_text("low_level_steps,success_rate\n100,0.0\n200,0.5\n300,1.0\n")
+    truncate_evaluations(evaluations, 200)
+    assert evaluations.read_text().splitlines() == ["low_level_steps,success_rate", "100,0.0", "200,0.5"]

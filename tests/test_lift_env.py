@@ -276,3 +276,32 @@ def test_without_the_compiled_loop_the_env_falls_back_to_robosuite_step(monkeypa
     with pytest.raises(RuntimeError, match="unavailable here"):
         fallback._arm.fast = True
     fallback.close()
+
+
+def test_separately_built_envs_agree_after_the_same_seeded_reset():
+    """Model-level randomness (Lift's cube size) must not differ between instances."""
+    first, second = gymnasium.make("HyTL-Lift-v0").unwrapped, gymnasium.make("HyTL-Lift-v0").unwrapped
+    try:
+        np.testing.assert_array_equal(first.reset(seed=4)[0]["state"], second.reset(seed=4)[0]["state"])
+        action = first.encode_action("reach", target=np.array([0.0, 0.05, 0.9]))
+        assert first.step(action)[1] == second.step(action)[1]
+    finally:
+        first.close()
+        second.close()
+
+
+def test_a_formula_object_is_checked_like_text(env):
+    from hytl_envs.ltl import Eventually, Not, Prop
+
+    with pytest.raises(ValueError, match=r"not co-safe.*task propositions: cube_grasped, cube_lifted"):
+        type(env)(ltl=Not(Eventually(Prop("cube_grasped"))))
+
+
+def test_stepping_after_the_episode_ended_is_refused(env):
+    env.reset(seed=7)
+    cube = env.keypoints()["grasp"][0]
+    env.step(env.encode_action("grasp", target=cube))
+    *_, terminated, _, _ = env.step(env.encode_action("reach", target=cube + np.array([0.0, 0.0, 0.1])))
+    assert terminated
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(env.encode_action("atomic"))

@@ -348,3 +348,8 @@ def test_sequence_formulas_never_grow(steps: list[str], trace) -> None:
     for labels in trace:
         formula = progress(formula, labels)
         assert formula.size <= size
+
+
+def test_decoding_deep_token_sequences_is_a_value_error() -> None:
+    with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH}"):
+        Vocabulary(["a"]).decode([3] * 3000 + [9])

@@ -11,6 +11,7 @@ from hytl_envs.ltl.formula import (
     EVENTUALLY,
     FALSE,
     FALSE_OP,
+    MAX_DEPTH,
     NEXT,
     NOT,
     OR,
@@ -88,7 +89,7 @@ class Vocabulary:
         raise ValueError(f"unknown token {token!r}; known tokens: {', '.join(self.tokens[1:])}")
 
     def tokenize(self, formula: Formula) -> list[int]:
-        """The ids of ``formula`` in prefix order (n-ary ``&``/``|`` as right-nested binary)."""
+        """The ids of ``formula`` in prefix order (n-ary ``&``/``|``: ``n − 1`` operator tokens, then the operands)."""
         unknown = sorted(formula.propositions - self._proposition_ids.keys())
         if unknown:
             raise ValueError(
@@ -135,6 +136,7 @@ class Vocabulary:
             raise ValueError("cannot decode an empty (all-padding) token sequence")
         # Build bottom-up from the right: a prefix expression read backwards is postfix.
         stack: list[Formula] = []
+        depths: list[int] = []  # nesting depth of each stack entry: deep input is refused, not recursed
         ops_by_id = {index: op for op, index in self._operator_ids.items()}
         props_by_id = {index: name for name, index in self._proposition_ids.items()}
         for position in range(length - 1, -1, -1):
@@ -145,13 +147,22 @@ class Vocabulary:
                 if len(stack) < arity:
                     raise ValueError(f"operator '{op}' at position {position} is missing operands")
                 operands = [stack.pop() for _ in range(arity)]
+                depth = 1 + max(depths.pop() for _ in range(arity))
+                if depth > MAX_DEPTH:
+                    raise ValueError(
+                        f"token sequence nests deeper than {MAX_DEPTH} levels at position {position}"
+                    )
                 stack.append(build(op, *operands))
+                depths.append(depth)
             elif token == 7:
                 stack.append(TRUE)
+                depths.append(0)
             elif token == 8:
                 stack.append(FALSE)
+                depths.append(0)
             elif token in props_by_id:
                 stack.append(Prop(props_by_id[token]))
+                depths.append(0)
             else:
                 raise ValueError(
                     f"unknown token id {token} at position {position}; ids are 1…{len(self) - 1}"

@@ -15,6 +15,7 @@ options (``steps``, ``seed``, ``n_envs``, ...).
 from __future__ import annotations
 
 import argparse
+import csv
 import dataclasses
 import datetime
 import os
@@ -178,11 +179,16 @@ def resolve(argv: Sequence[str] | None = None) -> tuple[dict[str, Any], Any]:
 
 
 def _stop_on_signal() -> tuple[BaseCallback, types.SimpleNamespace]:
-    """A callback that ends training when SIGINT/SIGTERM arrives (a second Ctrl-C aborts)."""
-    received = types.SimpleNamespace(signal=None)
+    """A callback that ends training at the next env step when SIGINT/SIGTERM arrives.
+
+    Training then stops between steps and is checkpointed. A second signal aborts at once
+    (``KeyboardInterrupt``) without writing a new checkpoint: the last one is kept.
+    """
+    received = types.SimpleNamespace(signal=None, aborted=False)
 
     def handler(signum: int, frame: Any) -> None:
         if received.signal is not None:
+            received.aborted = True
             raise KeyboardInterrupt
         received.signal = signum
         print(f"\nhytl-train: {signal.Signals(signum).name} received, checkpointing...", file=sys.stderr)
@@ -195,6 +201,24 @@ def _stop_on_signal() -> tuple[BaseCallback, types.SimpleNamespace]:
             return received.signal is None
 
     return StopOnSignal(), received
+
+
+def truncate_evaluations(path: Path, low_level_steps: int) -> None:
+    """Drop the rows of ``evaluations.csv`` made after ``low_level_steps`` (atomically)."""
+    if not path.is_file():
+        return
+    with path.open() as handle:
+        rows = list(csv.DictReader(handle))
+        fields = list(rows[0]) if rows else []
+    kept = [row for row in rows if int(float(row["low_level_steps"])) <= low_level_steps]
+    if len(kept) == len(rows):
+        return
+    staging = path.with_name(f".{path.name}.tmp")
+    with staging.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(kept)
+    os.replace(staging, path)
 
 
 def _save_final(model: HybridSAC, run_dir: Path) -> Path:
@@ -214,6 +238,14 @@ def train(argv: Sequence[str] | None = None) -> Path:
         th.set_num_threads(args.threads)
 
     if args.resume is not None:
+        given = [f"--{key.replace('_', '-')}" for key in ("env", "algo", "seed", "n_envs", "out", "config")]
+        given = [flag for flag in given if getattr(args, flag[2:].replace("-", "_")) is not None]
+        given += [f"--{name.replace('_', '-')}" for name in options["preset_overrides"]]
+        if given:
+            raise UsageError(
+                f"--resume continues a run with its recorded configuration; drop {', '.join(given)} "
+                "(only --steps, --threads and --no-progress may change)"
+            )
         run_dir = args.resume
         config = read_run_config(run_dir)
         if args.steps is not None:
@@ -285,6 +317,12 @@ def train(argv: Sequence[str] | None = None) -> Path:
                 load_replay_buffer(model, checkpoint / "replay_buffer.pkl")
         session = len(list((run_dir / "logs").glob("session_*"))) if (run_dir / "logs").is_dir() else 0
         model.set_logger(configure(str(run_dir / "logs" / f"session_{session}"), ["csv", "tensorboard"]))
+        if checkpoint is not None:
+            # A resumed session draws fresh episodes and noise (not the first session's again),
+            # and forgets evaluations made after the checkpoint it continues from.
+            model.set_random_seed(config["seed"] + 1000 * session)
+            env.seed(config["seed"] + 1000 * session)
+            truncate_evaluations(run_dir / EVALUATIONS, state["low_level_steps"])
 
         counter = LowLevelStepCounter(config["steps"], state.get("counters"))
         checkpoints = PeriodicCheckpoint(
@@ -316,7 +354,10 @@ def train(argv: Sequence[str] | None = None) -> Path:
                     remaining, callback=callbacks, log_interval=1, reset_num_timesteps=checkpoint is None
                 )
             except KeyboardInterrupt:
-                received.signal = signal.SIGINT
+                if received.aborted or received.signal is None:
+                    print(f"hytl-train: aborted; the last checkpoint in {run_dir} is kept", file=sys.stderr)
+                    raise SystemExit(128 + int(received.signal or signal.SIGINT)) from None
+                received.signal = received.signal or signal.SIGINT
         model.logger.dump(model.num_timesteps)  # what was recorded since the last episode's dump
         checkpoints.init_callback(model)
         saved = checkpoints.save()

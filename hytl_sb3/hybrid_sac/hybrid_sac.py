@@ -476,8 +476,11 @@ class HybridSAC(SAC):
         self.logger.record(
             "rollout/waypoint_index_at_end", float(np.mean([e.get("reached", 0) for e in episodes]))
         )
+        # The baseline is the mean return of earlier episodes: including the episodes being
+        # trained on would shrink every advantage by (1 - 1/n) and zero the first one.
+        baseline = float(np.mean(self._planner_returns)) if self._planner_returns else 0.0
         self._planner_returns.extend(returns.tolist())
-        advantages = th.as_tensor(returns - np.mean(self._planner_returns), device=self.device)
+        advantages = th.as_tensor(returns - baseline, device=self.device)
         observation = {
             key: np.stack([episode["observation"][key] for episode in episodes])
             for key in self.observation_space.spaces
@@ -538,7 +541,9 @@ class HybridSAC(SAC):
             # Actor: exact expectation over the K primitives; the critic is frozen and reads the
             # features without gradient (its features part is reused, detached).
             log_pi_k, parameters, log_pi_p = self.actor.sample_all(features)
-            pi_k = log_pi_k.exp()
+            # Forbidden primitives have log π_k = 0 (not −inf, which would make 0 · −inf = NaN):
+            # mask them so they weigh nothing in the expectation and the entropies.
+            pi_k = log_pi_k.exp() * self.actor.allowed_mask
             all_actions = th.cat([all_primitives.expand(batch_size, -1, -1), parameters], dim=2)
             q_pi = self.critic.from_features_part(features_part.detach(), all_actions, frozen=True)
             q_pi = q_pi.min(dim=0).values  # (B, K)

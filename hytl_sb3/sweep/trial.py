@@ -104,6 +104,10 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     if state == "finished":
         return {"name": spec["name"], "status": "finished", "low_level_steps": _checkpoint_steps(run_dir)}
     if state == "new" and run_dir.exists():
+        if any((run_dir / "checkpoints").glob("step_*")):
+            raise TrialFailed(
+                f"{run_dir} holds checkpoints that cannot be resumed; inspect or remove it (nothing was deleted)"
+            )
         shutil.rmtree(run_dir)  # a start that crashed before its first checkpoint: nothing to keep
     command = train_command(spec, state)
     log_path = Path(spec["log"])

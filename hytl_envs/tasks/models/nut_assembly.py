@@ -72,7 +72,9 @@ class HyTLNutAssemblyTask(HyTLTaskModel, NutAssembly):
 
     Kept from stock: reach 0.1 (1 - tanh(10 d_handle)), grasp 0.35, lift 0.35..0.5, hover +0.2
     (1 - tanh(10 ‖peg_xy - nut_xy‖)); ``on_peg`` = |dx|, |dy| < 0.03 from the round peg, nut
-    z < 0.85 and the grip site more than ~4.2 cm from the nut's centre (released). Once on
+    z < 0.85 and released: the grip site more than ~4.2 cm from the nut's centre (MAPLE's test)
+    and the nut not grasped (added here: the handle is 6 cm from the centre, so MAPLE's test
+    alone holds while the handle is still held). Once on
     the peg the staged terms are 0 (stock drops nuts on their pegs from the stages).
 
     Args:
@@ -190,7 +192,10 @@ class HyTLNutAssemblyTask(HyTLTaskModel, NutAssembly):
 
     def _check_success(self) -> bool:
         """On the round peg and released (MAPLE's ``on_peg``)."""
-        released = np.linalg.norm(self._grip_site_pos() - self._nut_pos()) > RELEASE_DISTANCE
+        # MAPLE's (and stock robosuite's) distance test alone passes while the handle, 6 cm from
+        # the nut's centre, is still held: require that the nut is not grasped as well.
+        far = np.linalg.norm(self._grip_site_pos() - self._nut_pos()) > RELEASE_DISTANCE
+        released = far and not self._grasping(self.nut)
         on_peg = self._nut_over_peg() and bool(released)
         self.objects_on_pegs = np.array([float(on_peg)])
         return on_peg
