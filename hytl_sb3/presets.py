@@ -72,8 +72,9 @@ class MethodPreset:
         3000 low-level steps, about 3 per call at ~10 low-level steps per call: set 3 to match
         its update ratio at three times the training cost)
     :param ent_coef: ``"auto"`` or ``"auto_<init>"`` for both temperatures
-    :param discrete_entropy_scales: ``H̄_k = scale · ln K`` before/after the switch (0.97, 0.5;
-        use (0.97, 0.375) for Peg Insertion)
+    :param discrete_entropy_scales: ``H̄_k = scale · ln K`` before/after the switch (0.97, 0.5);
+        left at the default, :func:`make_model` takes the second from the task's
+        ``discrete_entropy_factor`` when it has one (Peg Insertion: 0.375, MAPLE's)
     :param continuous_entropy_targets: ``H̄_p`` before/after the switch (``None``: ``(0, −P)``)
     :param entropy_switch_steps: gradient steps before the switch. MAPLE switches after 200
         epochs (600k low-level steps); at one gradient step per call and ~10 low-level steps per
@@ -202,6 +203,16 @@ def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **
         env = gymnasium.make(env)
     if not isinstance(env, VecEnv) and isinstance(env.action_space, spaces.Tuple):
         env = flatten_env(env, config.primitives)
+
+    # A task's own discrete entropy factor (MAPLE: 0.375 for Peg Insertion) replaces the default
+    # second-phase scale unless the scales were set explicitly.
+    try:
+        factor = _env_attr(env, "discrete_entropy_factor")
+    except AttributeError:
+        factor = None
+    default_scales = MethodPreset.__dataclass_fields__["discrete_entropy_scales"].default
+    if factor is not None and config.discrete_entropy_scales == default_scales:
+        config = dataclasses.replace(config, discrete_entropy_scales=(default_scales[0], float(factor)))
 
     names = tuple(_env_attr(env, "primitive_names"))
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import warnings
@@ -122,11 +123,21 @@ def test_seeded_determinism(env):
 def test_truncation_at_budget(env):
     env.reset(seed=2)
     hold = env.encode_action("atomic")  # zero delta, gripper held: the formula never progresses
-    for step in range(1, env.horizon + 1):
+    for step in range(1, env.horizon - 10 + 1):
         _, _, terminated, truncated, info = env.step(hold)
+        assert not terminated and not truncated, step
+    # Long reaches back and forth: none may run past the budget, and the last one is cut at it.
+    corners = [np.array([-0.25, -0.25, 0.9]), np.array([0.1, 0.25, 0.9])]
+    lengths = []
+    for index in range(20):
+        _, _, terminated, truncated, info = env.step(env.encode_action("reach", target=corners[index % 2]))
+        lengths.append(info["low_level_steps"])
         assert not terminated
-        assert truncated == (step == env.horizon)
-    assert info["episode_low_level_steps"] == env.horizon
+        assert info["episode_low_level_steps"] <= env.horizon
+        if truncated:
+            break
+    assert truncated and info["episode_low_level_steps"] == env.horizon
+    assert lengths[-1] <= 10 and max(lengths) > 1  # the reaches were long; the last one was cut
 
 
 def test_custom_ltl_accepted(env):
@@ -142,7 +153,8 @@ def test_custom_ltl_accepted(env):
 
 @pytest.mark.parametrize("bad", ["F unknown_prop", "G {p}", "F({p} &", "!F {p}"])
 def test_invalid_ltl_refused(env, bad):
-    with pytest.raises(ValueError, match=env.propositions[0]):
+    listing = re.escape(", ".join(env.propositions))  # every error lists the task's propositions
+    with pytest.raises(ValueError, match=listing):
         type(env)(ltl=bad.format(p=env.propositions[0]))
 
 

@@ -102,3 +102,12 @@ def test_short_run_of_every_preset_on_lift(preset: str) -> None:
         names = list(model.env.get_attr("primitive_names")[0])
         assert names[int(np.argmax(action[: model.num_primitives]))] == "atomic"
     env.close()
+
+
+def test_a_tasks_discrete_entropy_factor_sets_the_second_phase_target() -> None:
+    env = FakeHybridLTLEnv()
+    env.discrete_entropy_factor = 0.375  # Peg Insertion's, MAPLE's
+    assert make_model("maple", env, seed=0, **TINY).discrete_entropy_scales == (0.97, 0.375)
+    explicit = make_model("maple", env, seed=0, discrete_entropy_scales=(0.9, 0.6), **TINY)
+    assert explicit.discrete_entropy_scales == (0.9, 0.6)
+    assert make_model("maple", FakeHybridLTLEnv(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.5)
