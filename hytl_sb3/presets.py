@@ -206,10 +206,15 @@ def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **
 
     # A task's own discrete entropy factor (MAPLE: 0.375 for Peg Insertion) replaces the default
     # second-phase scale unless the scales were set explicitly.
-    try:
-        factor = _env_attr(env, "discrete_entropy_factor")
-    except AttributeError:
-        factor = None
+    if isinstance(env, VecEnv):
+        # get_attr of a missing attribute kills a SubprocVecEnv worker: ask first.
+        factor = (
+            env.get_attr("discrete_entropy_factor", [0])[0]
+            if env.has_attr("discrete_entropy_factor")
+            else None
+        )
+    else:
+        factor = getattr(env.unwrapped, "discrete_entropy_factor", None)
     default_scales = MethodPreset.__dataclass_fields__["discrete_entropy_scales"].default
     if factor is not None and config.discrete_entropy_scales == default_scales:
         config = dataclasses.replace(config, discrete_entropy_scales=(default_scales[0], float(factor)))
