@@ -23,6 +23,29 @@ from hytl_sb3.checkpoints import save_checkpoint
 from hytl_sb3.evaluation import evaluate
 
 
+def store_pending_transition(callback: BaseCallback) -> None:
+    """Store the current step's transition before a callback stops training.
+
+    SB3's off-policy loop calls ``on_step`` before it stores the step's transition, and drops the
+    transition when a callback returns ``False``: without this, every stop (the budget, Ctrl-C)
+    would lose one transition per env from the replay buffer a resumed run continues with.
+    Several callbacks may stop at the same step; the transition is stored once.
+    """
+    model, scope = callback.model, callback.locals
+    if getattr(model, "_stored_pending_at", None) == model.num_timesteps or "buffer_actions" not in scope:
+        return
+    model._stored_pending_at = model.num_timesteps
+    model._update_info_buffer(scope["infos"], scope["dones"])
+    model._store_transition(
+        model.replay_buffer,
+        scope["buffer_actions"],
+        scope["new_obs"],
+        scope["rewards"],
+        scope["dones"],
+        scope["infos"],
+    )
+
+
 class LowLevelStepCounter(BaseCallback):
     """Count low-level steps, primitive calls, episodes and successes; stop at ``budget``.
 
@@ -77,7 +100,10 @@ class LowLevelStepCounter(BaseCallback):
         self.logger.record("time/low_level_steps_per_s", self.speed)
         if self.recent_lengths:
             self.logger.record("rollout/ep_low_level_steps_mean", float(np.mean(self.recent_lengths)))
-        return self.budget is None or self.low_level_steps < self.budget
+        if self.budget is not None and self.low_level_steps >= self.budget:
+            store_pending_transition(self)
+            return False
+        return True
 
 
 class _EveryLowLevelSteps(BaseCallback):

@@ -130,13 +130,25 @@ def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path) -> Non
             process.kill()
     assert process.returncode == 128 + signal.SIGTERM, stderr
     assert "continue with: hytl-train --resume" in stderr
-    interrupted = read_state(latest_checkpoint(out))["counters"]
+    interrupted_state = read_state(latest_checkpoint(out))
+    interrupted = interrupted_state["counters"]
     assert 0 < interrupted["low_level_steps"] < 100000
     assert not (out / "final_model.zip").exists()
 
     budget = interrupted["low_level_steps"] + 120
     train(["--resume", str(out), "--steps", str(budget), "--no-progress"])
-    resumed = read_state(latest_checkpoint(out))["counters"]
+    resumed_state = read_state(latest_checkpoint(out))
+    resumed = resumed_state["counters"]
+    # SB3's own step count and the replay buffer continue too (not restarted from zero)
+    assert resumed_state["num_timesteps"] == interrupted_state["num_timesteps"] + (
+        resumed["primitive_calls"] - interrupted["primitive_calls"]
+    )
+    from hytl_sb3.checkpoints import load_replay_buffer
+    from hytl_sb3.hybrid_sac import HybridSAC
+
+    final = HybridSAC.load(latest_checkpoint(out) / "model.zip")
+    load_replay_buffer(final, latest_checkpoint(out) / "replay_buffer.pkl")
+    assert final.replay_buffer.size() == resumed["primitive_calls"]
     assert resumed["low_level_steps"] >= budget
     assert resumed["primitive_calls"] > interrupted["primitive_calls"]
     assert resumed["episodes"] >= interrupted["episodes"]

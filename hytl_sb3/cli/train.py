@@ -35,6 +35,7 @@ from hytl_sb3.callbacks import (
     LowLevelStepCounter,
     PeriodicCheckpoint,
     PeriodicEvaluation,
+    store_pending_transition,
 )
 from hytl_sb3.checkpoints import CheckpointError, latest_checkpoint, load_replay_buffer, read_state
 from hytl_sb3.cli.common import (
@@ -198,7 +199,10 @@ def _stop_on_signal() -> tuple[BaseCallback, types.SimpleNamespace]:
 
     class StopOnSignal(BaseCallback):
         def _on_step(self) -> bool:
-            return received.signal is None
+            if received.signal is None:
+                return True
+            store_pending_transition(self)
+            return False
 
     return StopOnSignal(), received
 
