@@ -182,7 +182,9 @@ def story(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     }
 
     # 2. The same command resumes; one trial that has not finished crashes once after a checkpoint.
-    record["crashed"] = next(name for name in TRIALS if not (out / name / "final_model.zip").exists())
+    # The trial with the most work left (not started: -1), so that it writes a checkpoint to crash
+    # after: one interrupted right at its budget would only write its final model.
+    record["crashed"] = min(TRIALS, key=lambda name: record["after_interrupt"].get(name, -1))
     process = _sweep(grid, out, **{FAIL_ONCE_VARIABLE: record["crashed"]})
     record["resumed_output"], _ = process.communicate(timeout=400)
     record["resumed_code"] = process.returncode
