@@ -26,6 +26,8 @@ import time
 
 import numpy as np
 
+from hytl_envs.simulation.fast_control import random_osc_actions as random_actions
+
 
 def make_env(task: str, seed: int):
     import robosuite
@@ -47,18 +49,6 @@ def make_env(task: str, seed: int):
     )
     env.reset()
     return env
-
-
-def random_actions(n: int, seed: int) -> list[np.ndarray]:
-    from scipy.spatial.transform import Rotation
-
-    rng = np.random.default_rng(seed)
-    actions = []
-    for _ in range(n):
-        goal = rng.uniform([-0.3, -0.3, 0.8], [0.15, 0.3, 1.0])
-        rotvec = Rotation.from_euler("xyz", [np.pi, 0.0, rng.uniform(-np.pi, np.pi)]).as_rotvec()
-        actions.append(np.concatenate([goal, rotvec, [rng.choice([-1.0, 1.0])]]))
-    return actions
 
 
 def steps_per_second(step, actions: list[np.ndarray]) -> float:

@@ -20,6 +20,7 @@ import pytest
 pytest.importorskip("robosuite")
 
 from hytl_envs.simulation import FastController
+from hytl_envs.simulation.fast_control import random_osc_actions as random_actions
 
 TOLERANCE = 1e-6
 STEPS = 150
@@ -46,19 +47,6 @@ def make_env(task: str = "Lift", seed: int = 0, hard_reset: bool = False, **kwar
     )
     env.reset()
     return env
-
-
-def random_actions(n: int, seed: int) -> list[np.ndarray]:
-    """Workspace goals, top-down orientations (euler(π, 0, yaw) as axis-angle), gripper ±1."""
-    from scipy.spatial.transform import Rotation
-
-    rng = np.random.default_rng(seed)
-    actions = []
-    for _ in range(n):
-        goal = rng.uniform([-0.3, -0.3, 0.8], [0.15, 0.3, 1.0])
-        rotvec = Rotation.from_euler("xyz", [np.pi, 0.0, rng.uniform(-np.pi, np.pi)]).as_rotvec()
-        actions.append(np.concatenate([goal, rotvec, [rng.choice([-1.0, 1.0])]]))
-    return actions
 
 
 @pytest.fixture(scope="module")

@@ -464,3 +464,20 @@ class FastController:
         """:meth:`refresh_observations`, then robosuite's ``env._get_observations()``."""
         self.refresh_observations()
         return self.env._get_observations()
+
+
+def random_osc_actions(n: int, seed: int) -> list[np.ndarray]:
+    """``n`` sensible absolute OSC_POSE actions for tests and benchmarks.
+
+    Goals in the primitive workspace (x ∈ [−0.3, 0.15], y ∈ [−0.3, 0.3], z ∈ [0.8, 1.0]),
+    top-down orientations ``euler(π, 0, yaw)`` as axis-angle, gripper ±1.
+    """
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    actions = []
+    for _ in range(n):
+        goal = rng.uniform([-0.3, -0.3, 0.8], [0.15, 0.3, 1.0])
+        rotvec = Rotation.from_euler("xyz", [np.pi, 0.0, rng.uniform(-np.pi, np.pi)]).as_rotvec()
+        actions.append(np.concatenate([goal, rotvec, [rng.choice([-1.0, 1.0])]]))
+    return actions
