@@ -8,9 +8,11 @@ labels the new state, progresses the sc-LTL task formula (:mod:`hytl_envs.ltl`) 
     reward = r_env + r_aff + r_phi
 
 with ``r_env`` the task's shaped reward at the primitive's last low-level step, ``r_aff =
--affordance_penalty · (1 - affordance)`` and ``r_phi = ±reward_phi`` once the formula becomes
-true / false. A task subclass supplies the robosuite model, the object observation, the labels,
-the affordance keypoints and (optionally) the shaped reward.
+-affordance_penalty · (1 - affordance)`` and ``r_phi = +reward_phi`` at every call at which the
+progressed formula is true, ``-reward_phi`` when it becomes false (the paper's Eq. 1 for an
+episode that runs its whole budget, as MAPLE's episodes do: see ``docs/method.md``). A task
+subclass supplies the robosuite model, the object observation, the labels, the affordance
+keypoints and (optionally) the shaped reward.
 
 robosuite is imported lazily (inside methods), so importing this module stays cheap.
 """
@@ -147,9 +149,13 @@ class HyTLEnv(gymnasium.Env):
     :meth:`_object_state`, :meth:`labels` and :meth:`keypoints`; :meth:`_task_reward`
     defaults to the robosuite env's own shaped reward.
 
-    A primitive runs for at most its own step budget and at most the low-level steps left in
-    the episode: one that would overrun the episode budget is cut off there, and the episode
-    is truncated. Every primitive takes at least one low-level step. ``info`` carries
+    Episodes are MAPLE's: a budget of ``horizon`` low-level steps that success does not end.
+    Once the formula has progressed to true it stays true (its tokens say so), ``r_phi =
+    +reward_phi`` is paid at that call and at every later one, and ``info["is_success"]``
+    stays ``True``; a formula that progresses to false terminates the episode with
+    ``r_phi = -reward_phi``. A primitive runs to its own end even where it overruns the
+    episode budget (as in MAPLE), and the episode is then truncated. Every primitive takes at
+    least one low-level step. ``info`` carries
     ``r_env``, ``r_aff``, ``r_phi`` (summing to the reward), ``affordance``, ``labels`` (the
     set of true propositions after the call), ``ltl`` (the progressed formula as text),
     ``primitive`` (its name), ``primitive_reached``, ``low_level_steps`` (this call),
@@ -161,8 +167,13 @@ class HyTLEnv(gymnasium.Env):
             :class:`~hytl_envs.ltl.Formula` over the task's :attr:`propositions`; ``None``
             uses :attr:`default_ltl`. Unknown propositions, a formula that is not co-safe or
             one longer than ``max_len`` tokens raise ``ValueError``.
-        reward_phi: ``r_phi`` magnitude: ``+reward_phi`` when the formula progresses to true,
-            ``-reward_phi`` when it progresses to false.
+        reward_phi: ``r_phi`` magnitude: ``+reward_phi`` at every call at which the progressed
+            formula is true, ``-reward_phi`` when it progresses to false.
+        terminate_on_success: end the episode (terminated) when the formula becomes true, the
+            early stop of the paper's Algorithm 1; ``r_phi`` is then paid once. Measured
+            pitfall: with the shaped ``r_env`` paying at every call, ending on success stops
+            that stream, so postponing success pays and a learner can settle on holding the
+            object without finishing the task (``docs/performance.md``). Off by default.
         control_freq: low-level control frequency in Hz (MAPLE: 10).
         horizon: episode budget in low-level control steps (MAPLE: 150); using it up
             truncates the episode.
@@ -197,6 +208,7 @@ class HyTLEnv(gymnasium.Env):
         ltl: str | Formula | None = None,
         *,
         reward_phi: float = 1.0,
+        terminate_on_success: bool = False,
         control_freq: float = 10,
         horizon: int = 150,
         robot: str = "Panda",
@@ -214,6 +226,7 @@ class HyTLEnv(gymnasium.Env):
             raise ValueError(f"horizon must be a positive number of low-level steps, got {horizon}")
         self.render_mode = render_mode
         self.reward_phi = float(reward_phi)
+        self.terminate_on_success = bool(terminate_on_success)
         self.control_freq = control_freq
         self.horizon = int(horizon)
         self.max_len = int(max_len)
@@ -374,21 +387,22 @@ class HyTLEnv(gymnasium.Env):
         command = primitives.decode(primitive, params, self.primitive_config)
         affordance = primitives.affordance(command, self.keypoints(), self.primitive_config)
 
-        remaining = self.horizon - self._episode_steps
-        budget = min(self.primitive_config.max_steps[command.name], max(remaining, 1))
+        # A primitive runs to its end even past the episode budget (MAPLE), never cut midway.
+        budget = self.primitive_config.max_steps[command.name]
         result = primitives.execute(command, self._arm, self.primitive_config, budget)
         self._episode_steps += result.low_level_steps
 
         labels = self.labels()
         self._progressed = progress(self._progressed, labels)
-        success = self._progressed == TRUE
-        terminated = success or self._progressed == FALSE
+        success = self._progressed == TRUE  # true stays true: progress(TRUE, labels) is TRUE
+        violated = self._progressed == FALSE
+        terminated = violated or (success and self.terminate_on_success)
         truncated = not terminated and self._episode_steps >= self.horizon
         self._needs_reset = terminated or truncated
 
         r_env = self._task_reward()
         r_aff = -self.affordance_penalty * (1.0 - affordance)
-        r_phi = self.reward_phi if success else (-self.reward_phi if terminated else 0.0)
+        r_phi = self.reward_phi if success else (-self.reward_phi if violated else 0.0)
         info = {
             "r_env": r_env,
             "r_aff": r_aff,

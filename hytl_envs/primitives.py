@@ -8,8 +8,8 @@ slot       atomic                reach         grasp       push         release
 ========== ===================== ============= =========== ============ ==========================
 0:3        Δxyz (× 5 cm)         target xyz    target xyz  start xyz    –
 3          Δyaw (× 0.5 rad)      –             yaw         yaw          –
-4          gripper (−1 open,     –             –           –            –
-           +1 close, 0 hold)
+4          gripper (< −0.1 open, –             –           –            –
+           > 0.1 close, else hold)
 5:8        –                     –             –           push Δxyz    –
 ========== ===================== ============= =========== ============ ==========================
 
@@ -123,7 +123,7 @@ class PrimitiveCommand:
         yaw: absolute gripper yaw for grasp and push (before the 180° symmetry is applied).
         delta: atomic Δxyz, or the push displacement from its start point.
         yaw_delta: atomic Δyaw.
-        gripper: atomic gripper command in [-1, 1] (robosuite uses its sign; 0 holds).
+        gripper: atomic gripper command: −1 opens, +1 closes, 0 holds (:func:`binary_gripper`).
     """
 
     name: str
@@ -210,6 +210,19 @@ def _from_unit(unit: np.ndarray | float, low: np.ndarray | float, high: np.ndarr
     return low + (np.asarray(unit, dtype=np.float64) + 1.0) * 0.5 * (np.asarray(high) - low)
 
 
+#: MAPLE's binary gripper: an atomic gripper value within this of 0 holds the fingers as they are.
+GRIPPER_DEAD_ZONE = 0.1
+
+
+def binary_gripper(value: float) -> float:
+    """MAPLE's binary gripper command: 0 (hold) where ``|value| < 0.1``, else ``±1`` by its sign.
+
+    robosuite moves the fingers by the command's sign, so without the dead zone a value just
+    below 0 (the mean of an untrained policy) opens a held object.
+    """
+    return 0.0 if abs(value) < GRIPPER_DEAD_ZONE else float(np.sign(value))
+
+
 def decode(primitive: int, params: np.ndarray, config: PrimitiveConfig) -> PrimitiveCommand:
     """Map a primitive index and its parameters (already in [-1, 1]) to a world-frame command."""
     name = PRIMITIVE_NAMES[primitive]
@@ -218,7 +231,7 @@ def decode(primitive: int, params: np.ndarray, config: PrimitiveConfig) -> Primi
             name,
             delta=params[0:3] * config.atomic_pos_scale,
             yaw_delta=float(params[3]) * config.atomic_yaw_scale,
-            gripper=float(params[4]),
+            gripper=binary_gripper(float(params[4])),
         )
     if name == "release":
         return PrimitiveCommand(name)

@@ -36,7 +36,7 @@ import gymnasium
 import numpy as np
 
 from hytl_envs.core import HyTLEnv
-from hytl_envs.ltl import FALSE, Formula, progress
+from hytl_envs.ltl import FALSE, TRUE, Formula, progress
 from hytl_envs.primitives import nearest_symmetric_yaw, wrap_angle
 
 #: A hybrid action: (primitive index, 8 parameters).
@@ -99,6 +99,8 @@ class ScriptedPolicy:
 
     def __call__(self, obs: dict[str, np.ndarray]) -> Action:
         formula = self.env.vocabulary.decode(obs["ltl"])
+        if formula == TRUE:  # done: hold still (gripper held) for the rest of the episode
+            return self.env.encode_action("atomic")
         return self.act(obs["state"], wanted_propositions(formula, self.env.propositions))
 
     def act(self, state: np.ndarray, wanted: list[str]) -> Action:
@@ -336,15 +338,20 @@ def run_episode(env: gymnasium.Env, seed: int, policy: Policy | None = None) -> 
 
     Returns:
         ``is_success``, ``return`` (sum of rewards), ``calls`` (primitive calls),
-        ``low_level_steps`` and ``primitives`` (the names, in order).
+        ``low_level_steps``, ``primitives`` (the names, in order), and
+        ``success_low_level_steps`` / ``success_calls``: the episode's low-level steps and calls
+        when the formula first became true (``None`` without success).
     """
     policy = make_policy(env) if policy is None else policy
     obs, info = env.reset(seed=seed)
     total, names = 0.0, []
+    success_steps = success_calls = None
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         total += float(reward)
         names.append(info["primitive"])
+        if info["is_success"] and success_steps is None:
+            success_steps, success_calls = int(info["episode_low_level_steps"]), len(names)
         if terminated or truncated:
             break
     return {
@@ -353,6 +360,8 @@ def run_episode(env: gymnasium.Env, seed: int, policy: Policy | None = None) -> 
         "calls": len(names),
         "low_level_steps": int(info["episode_low_level_steps"]),
         "primitives": names,
+        "success_low_level_steps": success_steps,
+        "success_calls": success_calls,
     }
 
 

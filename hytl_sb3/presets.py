@@ -11,14 +11,20 @@ preset              primitives      LTL encoder          waypoints
 ``hytl``            all five        Transformer          yes
 ==================  ==============  ===================  =========
 
-Defaults are MAPLE's hyperparameters (``method.md``): 256×256 ReLU networks, learning rate 3e-5,
-batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive call, two auto-tuned temperatures with
-MAPLE's entropy schedule. Example::
+Defaults are MAPLE's hyperparameters (``docs/method.md``): 256×256 ReLU networks, learning
+rate 3e-5, batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive call, one gradient step per 3
+low-level steps, 30k warm-up low-level steps, two auto-tuned temperatures with MAPLE's entropy
+schedule. The waypoint presets add the guidance term with the weight of the task
+(:data:`WAYPOINT_SHAPING_WEIGHTS`).
+
+A *profile* is a named set of learning fields applied on top of a preset (:data:`PROFILES`):
+``"paper"`` changes nothing (MAPLE's scale, for a GPU and days), ``"cpu"`` is the measured
+setting that learns fastest per CPU-minute (``docs/performance.md``). Example::
 
     import gymnasium, hytl_envs
     from hytl_sb3.presets import make_model
 
-    model = make_model("hytl", gymnasium.make("HyTL-Lift-v0"), seed=0, learning_starts=500)
+    model = make_model("hytl", gymnasium.make("HyTL-Lift-v0"), profile="cpu", seed=0)
     model.learn(10_000)
 """
 
@@ -34,6 +40,15 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from hytl_sb3.hybrid_sac import HybridSAC
+
+#: Weight of the waypoint guidance term per task id, from HyTL's released code; other tasks
+#: get :data:`DEFAULT_WAYPOINT_SHAPING_WEIGHT`.
+WAYPOINT_SHAPING_WEIGHTS: dict[str, float] = {
+    "HyTL-Stack-v0": 10.0,
+    "HyTL-NutAssembly-v0": 5.0,
+    "HyTL-Cleanup-v0": 10.0,
+}
+DEFAULT_WAYPOINT_SHAPING_WEIGHT = 2.0
 
 #: Arity of each LTL operator name (``hytl_envs.ltl``'s ``Formula.to_tuple`` names).
 OPERATOR_ARITY = {"not": 1, "next": 1, "eventually": 1, "always": 1, "and": 2, "or": 2, "until": 2}
@@ -56,7 +71,10 @@ class MethodPreset:
     :param way_dist: distance (m) at which guidance moves to the next waypoint (0.1)
     :param planner_hidden_dim: GRU hidden width (64)
     :param planner_learning_rate: learning rate of the planner
-    :param waypoint_shaping_weight: released-code shaping ``ctrl_r`` weight (0 = off, the paper)
+    :param waypoint_shaping_weight: weight of the waypoint guidance term added to the reward
+        the learner sees (1 within ``way_dist`` of the current waypoint, else the decrease in
+        distance to it); ``None``: the task's weight in :data:`WAYPOINT_SHAPING_WEIGHTS` for
+        the waypoint presets, 0 for the others
 
     Learning fields (SB3's names, passed to :class:`hytl_sb3.HybridSAC`):
 
@@ -68,17 +86,17 @@ class MethodPreset:
     :param tau: target critic update coefficient (1e-3)
     :param gamma: discount per primitive call (0.99)
     :param train_freq: env steps between updates
-    :param gradient_steps: gradient steps per update (1 per primitive call; MAPLE takes 1000 per
-        3000 low-level steps, about 3 per call at ~10 low-level steps per call: set 3 to match
-        its update ratio at three times the training cost)
+    :param gradient_steps: gradient steps per update when ``low_level_steps_per_gradient_step``
+        is ``None`` (SB3's per-primitive-call ratio)
+    :param low_level_steps_per_gradient_step: the update ratio in low-level steps: MAPLE takes
+        1000 gradient steps per 3000-step epoch (3), about 3 per primitive call
     :param ent_coef: ``"auto"`` or ``"auto_<init>"`` for both temperatures
     :param discrete_entropy_scales: ``H̄_k = scale · ln K`` before/after the switch (0.97, 0.5);
         left at the default, :func:`make_model` takes the second from the task's
         ``discrete_entropy_factor`` when it has one (Peg Insertion: 0.375, MAPLE's)
     :param continuous_entropy_targets: ``H̄_p`` before/after the switch (``None``: ``(0, −P)``)
-    :param entropy_switch_steps: gradient steps before the switch. MAPLE switches after 200
-        epochs (600k low-level steps); at one gradient step per call and ~10 low-level steps per
-        call that is ~60k gradient steps (with ``gradient_steps=3``, use 200k as MAPLE)
+    :param entropy_switch_steps: gradient steps before the switch: MAPLE switches after 200
+        epochs of 1000 gradient steps (600k low-level steps)
     :param net_arch: hidden layers of actor networks and Q-networks
     :param n_critics: number of Q-networks
     :param policy_kwargs: further :class:`hytl_sb3.HybridSACPolicy` arguments
@@ -102,7 +120,7 @@ class MethodPreset:
     way_dist: float = 0.1
     planner_hidden_dim: int = 64
     planner_learning_rate: float = 3e-4
-    waypoint_shaping_weight: float = 0.0
+    waypoint_shaping_weight: float | None = None
     learning_rate: float = 3e-5
     buffer_size: int = 1_000_000
     learning_starts: int = 3_000
@@ -111,10 +129,11 @@ class MethodPreset:
     gamma: float = 0.99
     train_freq: int = 1
     gradient_steps: int = 1
+    low_level_steps_per_gradient_step: float | None = 3.0
     ent_coef: str = "auto"
     discrete_entropy_scales: tuple[float, float] = (0.97, 0.5)
     continuous_entropy_targets: tuple[float, float] | None = None
-    entropy_switch_steps: int = 60_000
+    entropy_switch_steps: int = 200_000
     net_arch: tuple[int, ...] = (256, 256)
     n_critics: int = 2
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -125,7 +144,10 @@ class MethodPreset:
 
 
 PRESETS: dict[str, MethodPreset] = {
-    "sac": MethodPreset("sac", primitives=("atomic",), ltl_encoder=None),
+    # atomic reads 5 of the 8 parameter slots (Δxyz, Δyaw, gripper): its second-phase target is −5.
+    "sac": MethodPreset(
+        "sac", primitives=("atomic",), ltl_encoder=None, continuous_entropy_targets=(0.0, -5.0)
+    ),
     "maple": MethodPreset("maple", ltl_encoder=None),
     "maple-way": MethodPreset("maple-way", ltl_encoder=None, use_waypoints=True),
     "maple-ltl2action": MethodPreset("maple-ltl2action", ltl_encoder="ltl2action"),
@@ -134,26 +156,66 @@ PRESETS: dict[str, MethodPreset] = {
 }
 
 
-def get_preset(preset: str | MethodPreset, **overrides: Any) -> MethodPreset:
-    """The preset of that name (or the given one) with fields replaced by ``overrides``.
+#: Named sets of learning fields applied on top of a preset (before the caller's overrides).
+#: ``"paper"``: MAPLE's scale unchanged. ``"cpu"``: what learned fastest per CPU-minute on a
+#: 2-core machine (measurements in ``docs/performance.md``): a 256 batch at a 10× learning
+#: rate, one gradient step per 6 low-level steps, a 3k-low-level-step warm-up, and the
+#: entropy targets switched to MAPLE's second phase after 2k gradient steps, so that the
+#: primitive choice sharpens within the first tens of thousands of low-level steps.
+PROFILES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "cpu": {
+        "batch_size": 256,
+        "learning_rate": 3e-4,
+        "learning_starts": 300,
+        "buffer_size": 300_000,
+        "tau": 5e-3,
+        "low_level_steps_per_gradient_step": 6.0,
+        "entropy_switch_steps": 2_000,
+    },
+}
 
-    :raises ValueError: unknown preset name or field, with the valid ones
+
+def get_preset(preset: str | MethodPreset, profile: str = "paper", **overrides: Any) -> MethodPreset:
+    """The preset of that name (or the given one), with a profile's fields, then ``overrides``.
+
+    :param profile: a name of :data:`PROFILES`
+    :raises ValueError: unknown preset, profile or field, with the valid ones
     """
     if isinstance(preset, str):
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; valid presets: {', '.join(PRESETS)}")
         preset = PRESETS[preset]
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; valid profiles: {', '.join(PROFILES)}")
     valid = {f.name for f in dataclasses.fields(MethodPreset)} - {"name"}
     unknown = sorted(set(overrides) - valid)
     if unknown:
         raise ValueError(f"unknown preset field(s) {unknown}; valid fields: {', '.join(sorted(valid))}")
-    return dataclasses.replace(preset, **overrides)
+    return dataclasses.replace(preset, **{**PROFILES[profile], **overrides})
 
 
-def _env_attr(env: gymnasium.Env | VecEnv, name: str) -> Any:
+def waypoint_shaping_weight(config: MethodPreset, env_id: str | None) -> float:
+    """The guidance weight a preset uses on a task (``config.waypoint_shaping_weight`` if set)."""
+    if config.waypoint_shaping_weight is not None:
+        return float(config.waypoint_shaping_weight)
+    if not config.use_waypoints:
+        return 0.0
+    return WAYPOINT_SHAPING_WEIGHTS.get(env_id or "", DEFAULT_WAYPOINT_SHAPING_WEIGHT)
+
+
+def env_attr(env: gymnasium.Env | VecEnv, name: str, default: Any = None) -> Any:
+    """An attribute of a (vectorised, wrapped) env, ``default`` where it has none.
+
+    A VecEnv is asked with ``has_attr`` first: ``get_attr`` of a missing attribute kills a
+    ``SubprocVecEnv`` worker.
+    """
     if isinstance(env, VecEnv):
-        return env.get_attr(name, indices=[0])[0]
-    return env.get_wrapper_attr(name)
+        return env.get_attr(name, indices=[0])[0] if env.has_attr(name) else default
+    try:
+        return env.get_wrapper_attr(name)
+    except AttributeError:
+        return default
 
 
 def token_arities(vocabulary: Any) -> list[int]:
@@ -186,17 +248,26 @@ def flatten_env(env: gymnasium.Env, primitives: Sequence[str] | None) -> gymnasi
         return FlattenHybridAction(env)
 
 
-def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **overrides: Any) -> HybridSAC:
+def _env_id(env: gymnasium.Env | VecEnv) -> str | None:
+    """The registered id of a (vectorised) env, ``None`` if it was not made by ``gymnasium.make``."""
+    spec = env_attr(env, "spec") if isinstance(env, VecEnv) else env.unwrapped.spec
+    return None if spec is None else spec.id
+
+
+def make_model(
+    preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, profile: str = "paper", **overrides: Any
+) -> HybridSAC:
     """Build the HybridSAC model of a preset.
 
     :param preset: a name of :data:`PRESETS` or a :class:`MethodPreset`
+    :param profile: a name of :data:`PROFILES` applied before ``overrides``
     :param env: an env id, an env with the Tuple hybrid action (wrapped in
         ``FlattenHybridAction`` here), one already flattened, or a VecEnv of flattened envs
     :param overrides: preset fields, SB3's argument names included (``learning_rate``,
         ``batch_size``, ``learning_starts``, ``seed``, ...)
     :return: the model, ready to ``learn``
     """
-    config = get_preset(preset, **overrides)
+    config = get_preset(preset, profile, **overrides)
     if isinstance(env, str):
         import hytl_envs  # noqa: F401  (registers the ids)
 
@@ -206,24 +277,16 @@ def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **
 
     # A task's own discrete entropy factor (MAPLE: 0.375 for Peg Insertion) replaces the default
     # second-phase scale unless the scales were set explicitly.
-    if isinstance(env, VecEnv):
-        # get_attr of a missing attribute kills a SubprocVecEnv worker: ask first.
-        factor = (
-            env.get_attr("discrete_entropy_factor", [0])[0]
-            if env.has_attr("discrete_entropy_factor")
-            else None
-        )
-    else:
-        factor = getattr(env.unwrapped, "discrete_entropy_factor", None)
+    factor = env_attr(env, "discrete_entropy_factor")
     default_scales = MethodPreset.__dataclass_fields__["discrete_entropy_scales"].default
     if factor is not None and config.discrete_entropy_scales == default_scales:
         config = dataclasses.replace(config, discrete_entropy_scales=(default_scales[0], float(factor)))
 
-    names = tuple(_env_attr(env, "primitive_names"))
-    try:
-        num_primitives = int(_env_attr(env, "num_primitives"))
-    except AttributeError:
-        num_primitives = len(names)
+    names = env_attr(env, "primitive_names")
+    if names is None:
+        raise ValueError("the env has no primitive_names: make_model needs a HyTL env (hytl_envs)")
+    names = tuple(names)
+    num_primitives = len(names)
     allowed = None
     if config.primitives is not None:
         missing = [p for p in config.primitives if p not in names]
@@ -236,7 +299,7 @@ def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **
     if config.ltl_encoder == "transformer":
         extractor_kwargs["ltl_encoder_kwargs"] = dict(config.transformer_kwargs)
     elif config.ltl_encoder == "ltl2action":
-        vocabulary = _env_attr(env, "vocabulary")
+        vocabulary = env_attr(env, "vocabulary")
         extractor_kwargs["ltl_encoder_kwargs"] = {
             **config.ltl2action_kwargs,
             "token_arity": token_arities(vocabulary),
@@ -268,7 +331,8 @@ def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **
         entropy_switch_steps=config.entropy_switch_steps,
         use_waypoints=config.use_waypoints,
         way_dist=config.way_dist,
-        waypoint_shaping_weight=config.waypoint_shaping_weight,
+        waypoint_shaping_weight=waypoint_shaping_weight(config, _env_id(env)),
+        low_level_steps_per_gradient_step=config.low_level_steps_per_gradient_step,
         policy_kwargs=policy_kwargs,
         seed=config.seed,
         verbose=config.verbose,
@@ -277,4 +341,15 @@ def make_model(preset: str | MethodPreset, env: gymnasium.Env | VecEnv | str, **
     )
 
 
-__all__ = ["OPERATOR_ARITY", "PRESETS", "MethodPreset", "get_preset", "make_model", "token_arities"]
+__all__ = [
+    "OPERATOR_ARITY",
+    "PRESETS",
+    "PROFILES",
+    "WAYPOINT_SHAPING_WEIGHTS",
+    "MethodPreset",
+    "env_attr",
+    "get_preset",
+    "make_model",
+    "token_arities",
+    "waypoint_shaping_weight",
+]

@@ -75,6 +75,7 @@ def test_train_writes_the_run_folder(runs: dict[tuple[str, int], Path]) -> None:
         "train/ent_coef_discrete",
         "train/ent_coef_continuous",
         "train/planner_loss",
+        "rollout/r_way",
         "eval/success_rate",
         "eval/mean_step_reward",
     }
@@ -259,6 +260,19 @@ def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
     (tmp_path / "bad.yaml").write_text("batch_sise: 64\n")
     with pytest.raises(UsageError, match=r"unknown option.*--batch-sise.*valid options:.*--batch-size"):
         resolve(["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "bad.yaml")])
+
+
+def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path) -> None:
+    # Asking a SubprocVecEnv worker for an attribute its env lacks kills the worker: make_model
+    # and HybridSAC.load must ask the real envs only for what they have.
+    out = tmp_path / "stack"
+    arguments = ["--env", "HyTL-Stack-v0", "--algo", "hytl", "--n-envs", "2", "--vec-env", "subproc"]
+    train([*arguments, "--steps", "300", "--out", str(out), "--eval-every", "300", *TINY])
+    assert read_state(latest_checkpoint(out))["counters"]["low_level_steps"] >= 300
+    train(["--resume", str(out), "--steps", "600", "--no-progress"])
+    state = read_state(latest_checkpoint(out))
+    assert state["counters"]["low_level_steps"] >= 600 and state["counters"]["episodes"] >= 2
+    assert json.loads((out / "config.json").read_text())["n_envs"] == 2
 
 
 def test_resume_refuses_configuration_changes_and_drops_later_evaluations(tmp_path: Path) -> None:

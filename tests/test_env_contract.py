@@ -98,7 +98,7 @@ def test_steps_keep_the_contract(env):
         assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
         assert info["r_aff"] <= 0.0
         assert info["is_success"] == (parse(info["ltl"]) == TRUE)
-        assert terminated == (parse(info["ltl"]) in (TRUE, FALSE))
+        assert terminated == (parse(info["ltl"]) == FALSE)  # success does not end the episode
         assert info["low_level_steps"] >= 1
         total += info["low_level_steps"]
         np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(parse(info["ltl"]), 32))
@@ -126,18 +126,22 @@ def test_truncation_at_budget(env):
     for step in range(1, env.horizon - 10 + 1):
         _, _, terminated, truncated, info = env.step(hold)
         assert not terminated and not truncated, step
-    # Long reaches back and forth: none may run past the budget, and the last one is cut at it.
+    # Long reaches back and forth: the one that overruns the budget runs to its end (MAPLE's),
+    # never cut midway, and the episode is then truncated.
     corners = [np.array([-0.25, -0.25, 0.9]), np.array([0.1, 0.25, 0.9])]
-    lengths = []
+    before = info["episode_low_level_steps"]
     for index in range(20):
         _, _, terminated, truncated, info = env.step(env.encode_action("reach", target=corners[index % 2]))
-        lengths.append(info["low_level_steps"])
         assert not terminated
-        assert info["episode_low_level_steps"] <= env.horizon
         if truncated:
             break
-    assert truncated and info["episode_low_level_steps"] == env.horizon
-    assert lengths[-1] <= 10 and max(lengths) > 1  # the reaches were long; the last one was cut
+        before = info["episode_low_level_steps"]
+        assert before < env.horizon
+    assert truncated and info["episode_low_level_steps"] >= env.horizon
+    assert info["episode_low_level_steps"] == before + info["low_level_steps"]
+    # The last reach ran as long as reaching between the corners takes, budget or not.
+    full_length = info["low_level_steps"] == env.primitive_config.max_steps["reach"]
+    assert info["low_level_steps"] > env.horizon - before or info["primitive_reached"] or full_length
 
 
 def test_custom_ltl_accepted(env):

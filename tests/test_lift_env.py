@@ -86,11 +86,45 @@ def test_grasp_then_lift_satisfies_formula(env, seed):
     assert info["labels"] == {"cube_grasped", "cube_lifted"}
     assert obs["state"][CUBE][2] > cube[2] + 0.04
     assert env.progressed_formula == TRUE and info["ltl"] == "true"
-    assert terminated and not truncated and info["is_success"]
+    assert not terminated and not truncated and info["is_success"]  # success does not end it
     assert info["r_phi"] == 1.0
     assert info["r_env"] == pytest.approx(5.0)  # robosuite's lift stage, scaled to 5
     assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
     assert obs["ltl"][0] == env.vocabulary.encode(TRUE, 32)[0]
+
+    # The formula stays true: r_phi is paid at every later call, until the budget truncates.
+    while not truncated:
+        obs, reward, terminated, truncated, info = env.step(env.encode_action("atomic"))
+        assert not terminated and info["is_success"] and info["ltl"] == "true" and info["r_phi"] == 1.0
+        assert info["labels"] == {"cube_grasped", "cube_lifted"}  # the hold keeps it up
+        np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(TRUE, 32))
+    assert info["episode_low_level_steps"] == env.horizon
+
+
+def test_terminate_on_success_ends_the_episode_once_true():
+    env = gymnasium.make("HyTL-Lift-v0", terminate_on_success=True, seed=0).unwrapped
+    try:
+        obs, _ = env.reset(seed=3)
+        cube = obs["state"][CUBE].copy()
+        grasp_cube(env, obs)
+        _, _, terminated, truncated, info = env.step(env.encode_action("reach", target=cube + ABOVE))
+        assert terminated and not truncated and info["is_success"] and info["r_phi"] == 1.0
+        with pytest.raises(RuntimeError, match="call reset"):
+            env.step(env.encode_action("atomic"))
+    finally:
+        env.close()
+
+
+def test_a_violated_formula_terminates_with_the_penalty():
+    env = gymnasium.make("HyTL-Lift-v0", ltl="!cube_grasped U cube_lifted", seed=0).unwrapped
+    try:
+        obs, _ = env.reset(seed=3)
+        _, reward, terminated, _, info = grasp_cube(env, obs)
+        assert info["ltl"] == "false" and terminated and not info["is_success"]
+        assert info["r_phi"] == -1.0
+        assert reward == pytest.approx(info["r_env"] + info["r_aff"] - 1.0)
+    finally:
+        env.close()
 
 
 def test_release_opens_gripper_and_drops_cube():
@@ -112,7 +146,7 @@ def test_release_opens_gripper_and_drops_cube():
         resting = 0.80 + env.sim_env.cube.size[2]  # the cube's centre when it rests on the table
         assert obs["state"][CUBE][2] == pytest.approx(resting, abs=0.005)
         assert info["labels"] == set()
-        assert terminated and info["is_success"]
+        assert not terminated and info["is_success"]
     finally:
         env.close()
 
@@ -165,7 +199,7 @@ def test_truncation_at_budget(env):
         if truncated:
             break
         assert total < 150
-    assert total == 150 == info["episode_low_level_steps"]
+    assert total == info["episode_low_level_steps"] >= 150
 
 
 def test_seeded_determinism(env):
@@ -299,9 +333,8 @@ def test_a_formula_object_is_checked_like_text(env):
 
 def test_stepping_after_the_episode_ended_is_refused(env):
     env.reset(seed=7)
-    cube = env.keypoints()["grasp"][0]
-    env.step(env.encode_action("grasp", target=cube))
-    *_, terminated, _, _ = env.step(env.encode_action("reach", target=cube + np.array([0.0, 0.0, 0.1])))
-    assert terminated
+    truncated = False
+    while not truncated:
+        *_, truncated, _ = env.step(env.encode_action("reach", target=(0.1, 0.25, 0.95)))
     with pytest.raises(RuntimeError, match="call reset"):
         env.step(env.encode_action("atomic"))

@@ -24,6 +24,7 @@ from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 
 PRIMITIVE_NAMES = ("atomic", "reach", "grasp", "push", "release")
+NUM_PRIMITIVES = len(PRIMITIVE_NAMES)
 PARAMETER_DIM = 8
 MAX_LEN = 32
 #: token ids: 0 pad, then operators and propositions.
@@ -53,7 +54,6 @@ class FakeHybridLTLEnv(gymnasium.Env):
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
     primitive_names = PRIMITIVE_NAMES
-    num_primitives = len(PRIMITIVE_NAMES)
 
     def __init__(self, state_dim: int = 10) -> None:
         self.vocabulary = FakeVocabulary()
@@ -81,10 +81,10 @@ class FakeHybridLTLEnv(gymnasium.Env):
         return self._observation(), {}
 
     def step(self, action: np.ndarray):
-        primitive = int(np.argmax(action[: self.num_primitives]))
+        primitive = int(np.argmax(action[:NUM_PRIMITIVES]))
         right_primitive = PRIMITIVE_FOR_A if self._formula_is_a else PRIMITIVE_FOR_B
         correct = primitive == right_primitive
-        parameter_error = abs(float(action[self.num_primitives]) - float(self._state[3]))
+        parameter_error = abs(float(action[NUM_PRIMITIVES]) - float(self._state[3]))
         reward = float(correct) + 1.0 - parameter_error
         info = {"is_success": correct and parameter_error < 0.1, "primitive_correct": correct}
         return self._observation(), reward, True, False, info
@@ -105,6 +105,6 @@ def test_fake_env_rewards_the_formula_primitive_and_the_state_parameter() -> Non
     right = PRIMITIVE_FOR_A if observation["ltl"][1] == 7 else PRIMITIVE_FOR_B
     action = -np.ones(env.action_space.shape, np.float32)
     action[right] = 1.0
-    action[env.num_primitives] = observation["state"][3]
+    action[NUM_PRIMITIVES] = observation["state"][3]
     _, reward, terminated, _, info = env.step(action)
     assert reward == OPTIMAL_RETURN and terminated and info["is_success"]

@@ -30,7 +30,9 @@ def test_one_unseen_episode_succeeds(env_id):
     try:
         result = run_episode(env, seed=UNSEEN.start)
         assert result["is_success"], result
-        assert result["low_level_steps"] <= 150
+        assert result["success_low_level_steps"] <= 150 <= result["low_level_steps"]
+        # Once done, the policy holds: the formula stays true to the end of the episode.
+        assert set(result["primitives"][result["success_calls"] :]) <= {"atomic"}
     finally:
         env.close()
 

@@ -357,6 +357,9 @@ def test_cleanup_spam_in_bin(cleanup) -> None:
     assert cleanup.reward() == pytest.approx(5 * (1.0 + stages.push))
     set_pose(cleanup, cleanup.spam.joints[0], (-0.25, -0.175, 0.86))  # over the bin, too high
     assert "spam_in_bin" not in cleanup.labels()
+    # Not grasped: no lift or hover term, however close to the bin (MAPLE's).
+    stages = cleanup.staged_rewards()
+    assert stages.lift == stages.hover == 0.0 and stages.pnp == pytest.approx(stages.reach)
     set_pose(cleanup, cleanup.spam.joints[0], (-0.25 + 0.105, -0.175, 0.84))  # beyond the wall
     assert "spam_in_bin" not in cleanup.labels()
 

@@ -108,7 +108,7 @@ def test_stack_cube_on_cube_progresses_after_the_grasp():
         place(env, model.cubeA, b + np.array([0.0, 0.0, 0.045 - 0.001]))
         assert env.labels() == {"cube_stacked"}  # released on B
         _, reward, terminated, _, info = env.step(env.encode_action("atomic"))
-        assert info["labels"] == {"cube_stacked"} and terminated and info["is_success"]
+        assert info["labels"] == {"cube_stacked"} and not terminated and info["is_success"]
         assert info["r_env"] == pytest.approx(7.5, abs=0.01)
         assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
     finally:
@@ -139,7 +139,7 @@ def test_cleanup_custom_order(ltl, first, after_first):
             _, _, terminated, _, info = env.step(env.encode_action("atomic"))
             assert info["labels"] >= {"jello_pushed"}
             # the spam is still in the bin: every order is now satisfied
-            assert parse(info["ltl"]) == TRUE and terminated and info["is_success"]
+            assert parse(info["ltl"]) == TRUE and not terminated and info["is_success"]
     finally:
         env.close()
 

@@ -35,9 +35,9 @@ class CleanupEnv(ModelTaskEnv):
     (rew_pnp + rew_push) · 5`` (at most 10): rew_pnp = 1 with the spam in the bin, else
     max(r_reach, r_grasp, r_lift, r_hover) (r_reach = 0.1 (1 − tanh(10 ‖eef − spam‖)),
     r_grasp = 0.35 while grasped, r_lift = 0.35 + 0.15 (1 − tanh(15 max(0.925 − z, 0))) while
-    grasped, r_hover = r_lift + 0.2 (1 − tanh(10 ‖bin_xy − spam_xy‖))); rew_push = 1 − tanh(5
-    ‖jello_xy − target_xy‖). ``r_aff = −15 (1 − affordance)``; ``r_phi = ±1`` when the formula
-    progresses to true / false.
+    grasped, r_hover = r_lift + 0.2 (1 − tanh(10 ‖bin_xy − spam_xy‖)) while grasped); rew_push = 1 − tanh(5
+    ‖jello_xy − target_xy‖). ``r_aff = −15 (1 − affordance)``; ``r_phi = +1`` at every call at which
+    the progressed formula is true, −1 when it becomes false.
 
     ## Starting State
     Panda at ``[0, π/16, 0, −π/2 − π/3, 0, π − 0.2, π/4]`` plus Gaussian joint noise (σ 0.02);
@@ -45,11 +45,12 @@ class CleanupEnv(ModelTaskEnv):
     overlapping, dropped from 1 cm.
 
     ## Episode End
-    Terminated when the formula progresses to true (``info["is_success"]``) or false; truncated
-    when the budget of ``horizon`` (150) low-level steps is used up.
+    Runs the whole budget of ``horizon`` (150) low-level steps (truncated), as MAPLE's
+    episodes: success (``info["is_success"]``, which then stays ``True``) does not end it
+    unless ``terminate_on_success=True``. Terminated when the formula progresses to false.
 
     ## Arguments
-    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``control_freq``,
+    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
     ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``, ``affordance_penalty``.
 
     ## Task specification
@@ -63,8 +64,7 @@ class CleanupEnv(ModelTaskEnv):
 
     ## Differences from MAPLE
     robosuite wood textures instead of MAPLE's photo textures (robosuite 1.5 ships neither);
-    the hover term is paid whether or not the spam is grasped (as robosuite's own NutAssembly
-    and PickPlace hover terms; the lift term is 0 unless grasped); the objects are dropped
+    as MAPLE's, the lift and hover terms are paid only while the spam is grasped; the objects are dropped
     from 1 cm (MAPLE does not state it). Grasp and release step counts are retuned for
     robosuite 1.5's slower gripper.
 

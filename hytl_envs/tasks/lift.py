@@ -51,19 +51,20 @@ class LiftEnv(HyTLEnv):
     ``reward = r_env + r_aff + r_phi`` per primitive call, each term in ``info``: ``r_env`` is
     robosuite's staged Lift reward at the primitive's last low-level step (reaching
     ``1 - tanh(10 d)``, +0.25 while grasped, 2.25 once the cube's centre is 4 cm above the
-    table), scaled to a maximum of 5; ``r_aff = -15 (1 - affordance)``; ``r_phi = ±1`` when the
-    formula progresses to true / false.
+    table), scaled to a maximum of 5; ``r_aff = -15 (1 - affordance)``; ``r_phi = +1`` at every call at
+    which the progressed formula is true, −1 when it becomes false.
 
     ## Starting State
     Panda at ``[0, π/16, 0, -π/2 - π/3, 0, π - 0.2, π/4]`` plus Gaussian joint noise (σ 0.02);
     the cube uniformly within ±3 cm of the table centre, with a uniformly random yaw.
 
     ## Episode End
-    Terminated when the formula progresses to true (success, ``info["is_success"]``) or false;
-    truncated when the budget of ``horizon`` (150) low-level steps is used up.
+    Runs the whole budget of ``horizon`` (150) low-level steps (truncated), as MAPLE's
+    episodes: success (``info["is_success"]``, which then stays ``True``) does not end it
+    unless ``terminate_on_success=True``. Terminated when the formula progresses to false.
 
     ## Arguments
-    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``control_freq``,
+    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
     ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``, ``affordance_penalty``.
 
     ## Task specification

@@ -36,18 +36,19 @@ class NutAssemblyEnv(ModelTaskEnv):
     tanh(10 d_handle)); r_grasp = 0.35 while grasped; r_lift = 0.35 + 0.15 (1 − tanh(15
     max(0.925 − nut_z, 0))) while grasped; r_hover = r_lift + 0.2 (1 − tanh(10 ‖peg_xy −
     nut_xy‖)); the staged terms are 0 once on the peg. ``r_aff = −15 (1 − affordance)`` (grasp
-    threshold 6 cm, as MAPLE's); ``r_phi = ±1`` when the formula progresses to true / false.
+    threshold 6 cm, as MAPLE's); ``r_phi = +1`` at every call at which the formula is true, −1 when it becomes false.
 
     ## Starting State
     Panda at ``[0, π/16, 0, −π/2 − π/3, 0, π − 0.2, π/4]`` plus Gaussian joint noise (σ 0.02);
     the nut at world x ∈ [−0.19, −0.185], y ∈ [−0.225, −0.11], random yaw, dropped from 2 cm.
 
     ## Episode End
-    Terminated when the formula progresses to true (``info["is_success"]``) or false; truncated
-    when the budget of ``horizon`` (150) low-level steps is used up.
+    Runs the whole budget of ``horizon`` (150) low-level steps (truncated), as MAPLE's
+    episodes: success (``info["is_success"]``, which then stays ``True``) does not end it
+    unless ``terminate_on_success=True``. Terminated when the formula progresses to false.
 
     ## Arguments
-    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``control_freq``,
+    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
     ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``, ``affordance_penalty``.
 
     ## Task specification

@@ -36,8 +36,8 @@ class PegInsertionEnv(ModelTaskEnv):
     per primitive call (each term in ``info``): ``r_env = max(r_reach, r_grasp, r_align,
     r_insert) · 5`` (at most 5), r_reach = 0.10 (1 − tanh(10 ‖eef − handle‖)); r_grasp =
     0.15 while the handle is grasped; r_align = 0.15 + 0.70 (cos_rew + d_rew + 5 t_rew) / 7
-    while grasped; r_insert = 1 on success. ``r_aff = −15 (1 − affordance)``; ``r_phi = ±1``
-    when the formula progresses to true / false.
+    while grasped; r_insert = 1 on success. ``r_aff = −15 (1 − affordance)``; ``r_phi = +1``
+    at every call at which the formula is true, −1 when it becomes false.
 
     ## Starting State
     Panda at ``[0, π/16, 0, −π/2 − π/3, 0, π − 0.2, π/4]`` plus Gaussian joint noise (σ 0.02);
@@ -45,11 +45,12 @@ class PegInsertionEnv(ModelTaskEnv):
     far end roughly toward the hole), dropped from 1 cm.
 
     ## Episode End
-    Terminated when the formula progresses to true (``info["is_success"]``) or false; truncated
-    when the budget of ``horizon`` (150) low-level steps is used up.
+    Runs the whole budget of ``horizon`` (150) low-level steps (truncated), as MAPLE's
+    episodes: success (``info["is_success"]``, which then stays ``True``) does not end it
+    unless ``terminate_on_success=True``. Terminated when the formula progresses to false.
 
     ## Arguments
-    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``control_freq``,
+    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
     ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``, ``affordance_penalty``.
 
     ## Task specification

@@ -34,7 +34,7 @@ class StackEnv(ModelTaskEnv):
     r_stack) · 5 / 3`` (at most 7.5): r_reach = 0.25 (1 − tanh(10 ‖eef − A‖)) + 0.25 while A
     is grasped; r_lift = 1 + 0.5 (1 − tanh(‖A_xy − B_xy‖)) once A's centre is above z 0.84;
     r_stack = 2.5 when lifted and touching B, + 2.0 once released. ``r_aff = −15 (1 −
-    affordance)``; ``r_phi = ±1`` when the formula progresses to true / false.
+    affordance)``; ``r_phi = +1`` at every call at which the formula is true, −1 when it becomes false.
 
     ## Starting State
     Panda at ``[0, π/16, 0, −π/2 − π/3, 0, π − 0.2, π/4]`` plus Gaussian joint noise (σ 0.02);
@@ -42,11 +42,12 @@ class StackEnv(ModelTaskEnv):
     overlapping, dropped from 1 cm.
 
     ## Episode End
-    Terminated when the formula progresses to true (``info["is_success"]``) or false; truncated
-    when the budget of ``horizon`` (150) low-level steps is used up.
+    Runs the whole budget of ``horizon`` (150) low-level steps (truncated), as MAPLE's
+    episodes: success (``info["is_success"]``, which then stays ``True``) does not end it
+    unless ``terminate_on_success=True``. Terminated when the formula progresses to false.
 
     ## Arguments
-    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``control_freq``,
+    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
     ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``, ``affordance_penalty``.
 
     ## Task specification

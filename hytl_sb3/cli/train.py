@@ -54,12 +54,13 @@ from hytl_sb3.cli.common import (
 )
 from hytl_sb3.config import apply_overrides, field_types, load_config_file
 from hytl_sb3.hybrid_sac import HybridSAC
-from hytl_sb3.presets import make_model
+from hytl_sb3.presets import PROFILES, make_model
 
 #: This command's own options that a config file may set (everything else is a preset field).
 RUN_OPTIONS = (
     "env",
     "algo",
+    "profile",
     "steps",
     "seed",
     "n_envs",
@@ -82,6 +83,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--env", help="task id, e.g. HyTL-Lift-v0")
     parser.add_argument("--algo", help="preset: sac, maple, maple-way, maple-ltl2action, traps-tf-ltl, hytl")
+    parser.add_argument(
+        "--profile",
+        choices=tuple(PROFILES),
+        help="learning settings on top of the preset: paper (MAPLE's scale, the default) or cpu "
+        "(measured to learn fastest on a few CPU cores; see hytl_sb3.presets.PROFILES)",
+    )
     parser.add_argument("--steps", type=int, help="low-level environment steps to train for")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
     parser.add_argument("--n-envs", type=int, help="parallel environments (default 1)")
@@ -242,7 +249,10 @@ def train(argv: Sequence[str] | None = None) -> Path:
         th.set_num_threads(args.threads)
 
     if args.resume is not None:
-        given = [f"--{key.replace('_', '-')}" for key in ("env", "algo", "seed", "n_envs", "out", "config")]
+        given = [
+            f"--{key.replace('_', '-')}"
+            for key in ("env", "algo", "profile", "seed", "n_envs", "out", "config")
+        ]
         given = [flag for flag in given if getattr(args, flag[2:].replace("-", "_")) is not None]
         given += [f"--{name.replace('_', '-')}" for name in options["preset_overrides"]]
         if given:
@@ -279,8 +289,12 @@ def train(argv: Sequence[str] | None = None) -> Path:
             )
         env_id = check_env_id(options["env"])
         seed = int(options.get("seed", 0))
+        profile = options.get("profile", "paper")
+        if profile not in PROFILES:
+            raise UsageError(f"unknown profile {profile!r}; valid profiles: {', '.join(PROFILES)}")
         try:
-            preset = apply_overrides(check_preset(options["algo"]), options["preset_overrides"])
+            preset = dataclasses.replace(check_preset(options["algo"]), **PROFILES[profile])
+            preset = apply_overrides(preset, options["preset_overrides"])
         except ValueError as error:
             raise UsageError(str(error)) from error
         preset = dataclasses.replace(preset, seed=seed)
@@ -290,6 +304,7 @@ def train(argv: Sequence[str] | None = None) -> Path:
         config = {
             "env_id": env_id,
             "algo": preset.name,
+            "profile": profile,
             "steps": steps,
             "seed": seed,
             "n_envs": int(options.get("n_envs", 1)),

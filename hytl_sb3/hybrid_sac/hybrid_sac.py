@@ -29,15 +29,14 @@ WAYPOINT_KEY = "waypoint"
 def infer_num_primitives(env: VecEnv) -> int:
     """Number of primitive scores ``K`` at the start of a flattened hybrid action.
 
-    Asks the env (through its wrappers) for ``num_primitives``, then for ``primitive_names``.
+    Asks the env (through its wrappers) for ``primitive_names``, with ``has_attr`` first: a
+    missing attribute would kill a ``SubprocVecEnv`` worker.
     """
-    for attribute in ("num_primitives", "primitive_names"):
-        try:
-            value = env.get_attr(attribute, indices=[0])[0]
-        except AttributeError:
-            continue
-        return int(value) if attribute == "num_primitives" else len(value)
-    raise ValueError("cannot infer the number of primitives from the env: pass num_primitives")
+    if env.has_attr("primitive_names"):
+        return len(env.get_attr("primitive_names", indices=[0])[0])
+    raise ValueError(
+        "cannot infer the number of primitives from the env (no primitive_names): pass num_primitives"
+    )
 
 
 class HybridSAC(SAC):
@@ -78,7 +77,8 @@ class HybridSAC(SAC):
     :param tau: soft (Polyak) update coefficient of the target critic
     :param gamma: discount factor (per primitive call)
     :param train_freq: update the model every ``train_freq`` steps (or ``(n, "episode")``)
-    :param gradient_steps: gradient steps after each rollout (``-1``: as many as env steps)
+    :param gradient_steps: gradient steps after each rollout (``-1``: as many as env steps);
+        ignored when ``low_level_steps_per_gradient_step`` is set
     :param action_noise: action noise added to the sampled actions (usually ``None``)
     :param replay_buffer_class: replay buffer class (``DictReplayBuffer`` by default)
     :param replay_buffer_kwargs: keyword arguments of the replay buffer
@@ -98,6 +98,12 @@ class HybridSAC(SAC):
     :param waypoint_shaping_weight: weight of HyTL's released-code shaping ``ctrl_r`` added to the
         stored reward (1 within ``way_dist``, else the decrease in distance); 0 = off (paper)
     :param planner_baseline_window: finished episodes averaged for the REINFORCE baseline
+    :param low_level_steps_per_gradient_step: MAPLE's update ratio, in low-level steps (its
+        1000 gradient steps per 3000-step epoch: 3). After each rollout, as many gradient steps
+        are taken as the low-level steps collected since learning started allow (read from
+        ``info["low_level_steps"]``, the remainder carried over), so a 15-step reach is worth
+        five gradient steps and a 1-step atomic a third of one. ``None``: ``gradient_steps``
+        per rollout, as SB3 (one per primitive call by default)
     :param stats_window_size: window of the rollout statistics
     :param tensorboard_log: tensorboard log folder (``None``: no tensorboard)
     :param policy_kwargs: keyword arguments of :class:`HybridSACPolicy`
@@ -143,6 +149,7 @@ class HybridSAC(SAC):
         eef_slice: tuple[int, int] = (0, 3),
         waypoint_shaping_weight: float = 0.0,
         planner_baseline_window: int = 100,
+        low_level_steps_per_gradient_step: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -194,6 +201,12 @@ class HybridSAC(SAC):
         self.eef_slice = tuple(eef_slice)
         self.waypoint_shaping_weight = waypoint_shaping_weight
         self.planner_baseline_window = planner_baseline_window
+        if low_level_steps_per_gradient_step is not None and not low_level_steps_per_gradient_step > 0:
+            raise ValueError(
+                f"low_level_steps_per_gradient_step must be positive, got {low_level_steps_per_gradient_step}"
+            )
+        self.low_level_steps_per_gradient_step = low_level_steps_per_gradient_step
+        self._low_level_steps_to_train = 0.0
         if _init_setup_model:
             self._setup_model()
 
@@ -265,6 +278,8 @@ class HybridSAC(SAC):
             maxlen=self.planner_baseline_window
         )
         self.last_waypoints: np.ndarray | None = None
+        self._episode_r_way: np.ndarray = np.zeros(self.n_envs)
+        self._r_way_buffer: collections.deque[float] = collections.deque(maxlen=self._stats_window_size)
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -421,6 +436,8 @@ class HybridSAC(SAC):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
+        if self.low_level_steps_per_gradient_step is not None and self.num_timesteps > self.learning_starts:
+            self._low_level_steps_to_train += sum(int(info.get("low_level_steps", 1)) for info in infos)
         if not self.use_waypoints:
             super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
             return
@@ -436,13 +453,19 @@ class HybridSAC(SAC):
                 for key in next_obs:
                     next_obs[key][env_index] = infos[env_index]["terminal_observation"][key]
         eef_before, eef_after = self._eef(self._last_obs), self._eef(next_obs)
-        stored_reward = np.array(reward, dtype=np.float32)
+        r_way = np.zeros(len(dones), dtype=np.float32)
         if self.waypoint_shaping_weight:
-            # HyTL's released-code shaping ctrl_r: 1 within way_dist, else the progress towards w_i.
+            # The guidance term of HyTL's released code: 1 within way_dist of the current
+            # waypoint (guidance then moves on), else the decrease in distance to it.
             distance_before = np.linalg.norm(eef_before - waypoint, axis=1)
             distance_after = np.linalg.norm(eef_after - waypoint, axis=1)
             ctrl_r = np.where(distance_after < self.way_dist, 1.0, distance_before - distance_after)
-            stored_reward = stored_reward + self.waypoint_shaping_weight * ctrl_r.astype(np.float32)
+            r_way = (self.waypoint_shaping_weight * ctrl_r).astype(np.float32)
+        stored_reward = np.array(reward, dtype=np.float32) + r_way
+        self._episode_r_way = self._episode_r_way + r_way
+        for env_index in np.flatnonzero(dones):
+            self._r_way_buffer.append(float(self._episode_r_way[env_index]))
+            self._episode_r_way[env_index] = 0.0
         guidance.advance(eef_after)  # waypoint of next_obs (also of terminal observations)
         replay_buffer.add(
             self._with_waypoint(self._last_obs, waypoint),  # type: ignore[arg-type]
@@ -453,7 +476,7 @@ class HybridSAC(SAC):
             infos,
         )
         for env_index, record in enumerate(self._plan_records):
-            record["return"] += float(reward[env_index])
+            record["return"] += float(stored_reward[env_index])  # R̃: the reward the SAC learner sees
         if dones.any():
             new_plans, _ = self.plan_waypoints(new_obs)
             for env_index in np.flatnonzero(dones):
@@ -495,7 +518,17 @@ class HybridSAC(SAC):
         optimizer.step()
         return float(loss.item())
 
+    def dump_logs(self) -> None:
+        # The waypoint guidance term, summed per episode, beside SB3's ep_rew_mean (which holds
+        # the env's TL-PAMDP reward alone).
+        if self._r_way_buffer:
+            self.logger.record("rollout/r_way", float(np.mean(self._r_way_buffer)))
+        super().dump_logs()
+
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        if self.low_level_steps_per_gradient_step is not None:
+            gradient_steps = int(self._low_level_steps_to_train // self.low_level_steps_per_gradient_step)
+            self._low_level_steps_to_train -= gradient_steps * self.low_level_steps_per_gradient_step
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.policy.optimizer, self.ent_coef_optimizer])
         policy, num_primitives = self.policy, self.num_primitives
@@ -627,6 +660,8 @@ class HybridSAC(SAC):
             "_waypoint_guidance",
             "_plan_records",
             "_finished_plans",
+            "_episode_r_way",
+            "_r_way_buffer",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

@@ -37,10 +37,11 @@ from typing import Any, Literal
 from hytl_sb3.cli.common import UsageError, check_env_id, check_preset
 from hytl_sb3.cli.train import RESERVED_FIELDS, RUN_OPTIONS
 from hytl_sb3.config import apply_overrides, coerce, field_types, load_config_file
-from hytl_sb3.presets import MethodPreset
+from hytl_sb3.presets import PROFILES, MethodPreset
 
 #: Types of the hytl-train options a sweep table may set (``env``/``algo``/``seed`` come from the grid).
 TRIAL_OPTION_TYPES: dict[str, Any] = {
+    "profile": Literal[tuple(PROFILES)],
     "steps": int,
     "n_envs": int,
     "eval_every": int,

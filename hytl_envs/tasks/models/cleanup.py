@@ -64,7 +64,7 @@ class CleanupStages(NamedTuple):
     reach: float  # 0.1 (1 - tanh(10 ‖eef - spam‖))
     grasp: float  # 0.35 while spam is grasped
     lift: float  # 0.35 + 0.15 (1 - tanh(15 max(0.925 - spam_z, 0))) while grasped
-    hover: float  # lift + 0.2 (1 - tanh(10 ‖bin_xy - spam_xy‖))
+    hover: float  # lift + 0.2 (1 - tanh(10 ‖bin_xy - spam_xy‖)) while grasped
     pnp: float  # 1 with spam in the bin, else max(reach, grasp, lift, hover)
     push: float  # 1 - tanh(5 ‖jello_xy - target_xy‖)
 
@@ -96,8 +96,8 @@ class HyTLCleanupTask(HyTLTaskModel, ManipulationEnv):
     ``(in_bin + pushed) · reward_scale``.
 
     Differences from MAPLE: plain robosuite wood textures instead of MAPLE's photo textures
-    (robosuite 1.5 ships neither); the hover term is paid whether or not the spam is grasped
-    (as robosuite's own NutAssembly and PickPlace hover terms; lift is 0 unless grasped).
+    (robosuite 1.5 ships neither). As MAPLE's, the lift and hover terms are paid only while
+    the spam is grasped.
 
     Args:
         table_full_size, table_friction, table_offset: the table (defaults above).
@@ -228,10 +228,10 @@ class HyTLCleanupTask(HyTLTaskModel, ManipulationEnv):
         reach = 0.1 * (1.0 - np.tanh(10.0 * np.linalg.norm(self._grip_site_pos() - spam)))
         grasped = self._grasping(self.spam)
         grasp = 0.35 if grasped else 0.0
-        lift = 0.0
-        if grasped:
+        lift = hover = 0.0
+        if grasped:  # MAPLE pays lift and hover only while the spam is held
             lift = 0.35 + 0.15 * (1.0 - np.tanh(15.0 * max(LIFT_TARGET_Z - spam[2], 0.0)))
-        hover = lift + 0.2 * (1.0 - np.tanh(10.0 * np.linalg.norm(self._bin_pos()[:2] - spam[:2])))
+            hover = lift + 0.2 * (1.0 - np.tanh(10.0 * np.linalg.norm(self._bin_pos()[:2] - spam[:2])))
         pnp = 1.0 if self.spam_in_bin() else max(reach, grasp, lift, hover)
         push = 1.0 - np.tanh(5.0 * self.push_distance())
         return CleanupStages(float(reach), grasp, float(lift), float(hover), float(pnp), float(push))
