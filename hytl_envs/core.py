@@ -10,7 +10,7 @@ labels the new state, progresses the sc-LTL task formula (:mod:`hytl_envs.ltl`) 
 with ``r_env`` the task's shaped reward at the primitive's last low-level step, ``r_aff =
 -affordance_penalty · (1 - affordance)`` and ``r_phi = +reward_phi`` at every call at which the
 progressed formula is true, ``-reward_phi`` when it becomes false (the paper's Eq. 1 for an
-episode that runs its whole budget, as MAPLE's episodes do: see ``docs/method.md``). A task
+episode that runs its whole budget, as MAPLE's episodes do: see ``docs/performance.md``). A task
 subclass supplies the robosuite model, the object observation, the labels, the affordance
 keypoints and (optionally) the shaped reward.
 

@@ -1,4 +1,4 @@
-"""Figures of the paper: action sketches, normalized learning curves, AttCAT heatmaps.
+"""Figures of the paper: action sketches, learning curves, AttCAT heatmaps.
 
 Every function draws with matplotlib's non-interactive Agg backend and writes a PNG.
 """
@@ -70,10 +70,7 @@ def mean_and_std_on_grid(
     curves: Sequence[tuple[np.ndarray, np.ndarray]], points: int = 100
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Interpolate several (x, y) curves onto a common x grid (where they all exist)."""
-    start = max(float(np.min(x)) for x, _ in curves)
-    stop = min(float(np.max(x)) for x, _ in curves)
-    grid = np.linspace(start, stop, points) if stop > start else np.array([start])
-    values = np.stack([np.interp(grid, x, y) for x, y in curves])
+    grid, values = _on_common_grid(curves, points)
     return grid, values.mean(axis=0), values.std(axis=0)
 
 
@@ -86,28 +83,72 @@ def plot_learning_curves(
 
     :param curves: ``{task: {method: [(low_level_steps, values), ...one per seed]}}``.
     """
+    return plot_curve_grid({ylabel: curves}, path, band="std")
+
+
+def plot_curve_grid(
+    rows: Mapping[str, Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]]],
+    path: str | Path,
+    band: str = "std",
+    ylims: Mapping[str, tuple[float, float]] | None = None,
+) -> Path:
+    """Learning curves in a grid: one row per metric, one column per task, one line per method.
+
+    :param rows: ``{metric label: {task: {method: [(low_level_steps, values), ...one per seed]}}}``
+    :param band: the shaded band around the mean over seeds: ``"std"`` (± one standard
+        deviation) or ``"range"`` (the seeds' minimum to maximum)
+    :param ylims: optional y-axis limits per metric label
+    """
+    if band not in ("std", "range"):
+        raise ValueError(f"band must be 'std' or 'range', got {band!r}")
     path = Path(path)
-    tasks = sorted(curves)
-    figure, axes_row = plt.subplots(
-        1, max(len(tasks), 1), figsize=(4.5 * max(len(tasks), 1), 3.4), squeeze=False
+    tasks = sorted({task for curves in rows.values() for task in curves})
+    n_columns = max(len(tasks), 1)
+    figure, axes_grid = plt.subplots(
+        len(rows), n_columns, figsize=(4.5 * n_columns, 3.4 * len(rows)), squeeze=False
     )
-    for axes, task in zip(axes_row[0], tasks, strict=False):
-        for method in sorted(curves[task]):
-            seeds = [(np.asarray(x, float), np.asarray(y, float)) for x, y in curves[task][method] if len(x)]
-            if not seeds:
-                continue
-            grid, mean, std = mean_and_std_on_grid(seeds)
-            (line,) = axes.plot(grid, mean, label=f"{method} (n={len(seeds)})")
-            axes.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
-        axes.set_title(task)
-        axes.set_xlabel("low-level steps")
-        axes.set_ylabel(ylabel)
-        axes.grid(alpha=0.3)
-        axes.legend(fontsize="small")
+    methods = sorted({method for curves in rows.values() for task in curves for method in curves[task]})
+    colours = {method: f"C{index}" for index, method in enumerate(methods)}
+    for axes_row, (label, curves) in zip(axes_grid, rows.items(), strict=True):
+        for axes, task in zip(axes_row, tasks, strict=False):
+            for method in sorted(curves.get(task, {})):
+                seeds = [
+                    (np.asarray(x, float), np.asarray(y, float)) for x, y in curves[task][method] if len(x)
+                ]
+                if not seeds:
+                    continue
+                grid, values = _on_common_grid(seeds)
+                mean = values.mean(axis=0)
+                low, high = (
+                    (mean - values.std(axis=0), mean + values.std(axis=0))
+                    if band == "std"
+                    else (values.min(axis=0), values.max(axis=0))
+                )
+                colour = colours[method]
+                axes.plot(grid, mean, color=colour, label=f"{method} (n={len(seeds)})")
+                axes.fill_between(grid, low, high, color=colour, alpha=0.2)
+            axes.set_title(task)
+            axes.set_xlabel("low-level steps")
+            axes.set_ylabel(label)
+            if ylims and label in ylims:
+                axes.set_ylim(*ylims[label])
+            axes.grid(alpha=0.3)
+            if axes.get_lines():
+                axes.legend(fontsize="small")
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return path
+
+
+def _on_common_grid(
+    curves: Sequence[tuple[np.ndarray, np.ndarray]], points: int = 100
+) -> tuple[np.ndarray, np.ndarray]:
+    """Several (x, y) curves interpolated onto the x range they all cover: ``(grid, (n, points))``."""
+    start = max(float(np.min(x)) for x, _ in curves)
+    stop = min(float(np.max(x)) for x, _ in curves)
+    grid = np.linspace(start, stop, points) if stop > start else np.array([start])
+    return grid, np.stack([np.interp(grid, x, y) for x, y in curves])
 
 
 def plot_attcat_heatmaps(

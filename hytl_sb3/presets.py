@@ -11,7 +11,7 @@ preset              primitives      LTL encoder          waypoints
 ``hytl``            all five        Transformer          yes
 ==================  ==============  ===================  =========
 
-Defaults are MAPLE's hyperparameters (``docs/method.md``): 256×256 ReLU networks, learning
+Defaults are MAPLE's hyperparameters (its paper and code): 256×256 ReLU networks, learning
 rate 3e-5, batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive call, one gradient step per 3
 low-level steps, 30k warm-up low-level steps, two auto-tuned temperatures with MAPLE's entropy
 schedule. The waypoint presets add the guidance term with the weight of the task

@@ -1,18 +1,29 @@
-"""Learning benchmark: success rate of ``hytl`` and ``maple`` against low-level steps and wall-clock (issue 7).
+"""Learning benchmark: ``hytl`` and ``maple`` on every task, as curves of evaluation success.
 
-Each (method, seed) is one ``hytl-train`` run in its own process (the same machinery as the
-command line), evaluated every ``--eval-every`` low-level steps with ``--eval-episodes``
-deterministic episodes. While a run trains, its ``evaluations.csv`` is watched and every new row
-is stamped with the wall-clock since the run started. The script prints, per method, the success
-rate at each evaluation (mean over seeds, with each seed's value), the wall-clock, and the first
-low-level step count at which the mean success rate reached ``--target``.
+Each (task, method, seed) is one ``hytl-train`` run (the same machinery as the command line)
+in ``OUT/TASK/METHOD-seedN``, with the ``cpu`` profile and the default env settings, evaluated
+every ``--eval-every`` low-level steps with ``--eval-episodes`` deterministic episodes. Up to
+``--jobs`` runs train at once. A run folder that already exists is continued with
+``hytl-train --resume`` (a finished one is left as it is), so a long benchmark spans several
+sittings: rerun the same command.
 
-Target (performance.md): ``hytl`` success >= 0.9 within 150 k low-level steps on HyTL-Lift-v0.
+When the runs are done (or with ``--report`` alone, from whatever the folders hold) it writes to
+``--docs``:
 
-Usage (by hand: the full benchmark is hours of CPU time)::
+- ``TASK-METHOD-seedN.csv``: each run's ``evaluations.csv``, with the wall-clock seconds;
+- ``learning_curves.png``: success rate and normalized reward (mean reward per primitive call
+  over the task's largest shaped reward) against low-level steps, one column per task, the
+  mean over seeds with the seeds' range shaded;
+- ``learning_results.md``: per task and method, the seeds, the low-level steps reached, the
+  success of the last three evaluations, the first evaluation with success >= 0.5 and >= 0.9,
+  and the wall-clock.
 
-    python scripts/bench_learning.py                              # 150k steps, 2 seeds each
-    python scripts/bench_learning.py --steps 5000 --seeds 0 --eval-every 2500 --eval-episodes 3
+Usage (hours of CPU time for the full set; see docs/performance.md for the measured results)::
+
+    python scripts/bench_learning.py                                   # every task, 2 seeds
+    python scripts/bench_learning.py --tasks HyTL-Lift-v0 --seeds 0 1 --algos hytl
+    python scripts/bench_learning.py --report                          # figure and table only
+    python scripts/bench_learning.py --tasks HyTL-Lift-v0 --steps 5000 --eval-every 2500 --out /tmp/b
 """
 
 from __future__ import annotations
@@ -22,98 +33,194 @@ import csv
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-EVALUATIONS = "evaluations.csv"  # hytl_sb3.cli.common.EVALUATIONS (not imported: no torch here)
+from hytl_envs.registration import ENV_IDS, MAX_TASK_REWARD
+
+EVALUATIONS = "evaluations.csv"
+#: Low-level steps per run by default: the issue's budgets (Lift 100k, Stack 300k) and what a
+#: few hours of two CPU cores allow for the other three.
+DEFAULT_STEPS = {
+    "HyTL-Lift-v0": 100_000,
+    "HyTL-Stack-v0": 300_000,
+    "HyTL-NutAssembly-v0": 150_000,
+    "HyTL-Cleanup-v0": 150_000,
+    "HyTL-PegInsertion-v0": 150_000,
+}
 
 
-def run_training(
-    algo: str, seed: int, args: argparse.Namespace, run_dir: Path
-) -> tuple[list[dict[str, float]], float]:
-    """Train one (method, seed); returns its evaluation rows (with ``wall_clock_s``) and total seconds."""
-    command = [
+def run_dir_of(out: Path, task: str, algo: str, seed: int) -> Path:
+    return out / task / f"{algo}-seed{seed}"
+
+
+def train_command(
+    task: str, algo: str, seed: int, steps: int, args: argparse.Namespace, run_dir: Path
+) -> list[str]:
+    """The hytl-train command that starts or continues one run."""
+    common = ["--threads", "1", "--no-progress"]
+    if (run_dir / "config.json").is_file():
+        return [
+            sys.executable,
+            "-m",
+            "hytl_sb3.cli.train",
+            "--resume",
+            str(run_dir),
+            "--steps",
+            str(steps),
+            *common,
+        ]
+    return [
         sys.executable, "-m", "hytl_sb3.cli.train",
-        "--env", args.env, "--algo", algo, "--steps", str(args.steps), "--seed", str(seed),
-        "--out", str(run_dir), "--eval-every", str(args.eval_every),
-        "--eval-episodes", str(args.eval_episodes), "--threads", str(args.threads), "--no-progress",
-        *args.extra,
+        "--env", task, "--algo", algo, "--profile", args.profile, "--steps", str(steps),
+        "--seed", str(seed), "--out", str(run_dir), "--eval-every", str(args.eval_every),
+        "--eval-episodes", str(args.eval_episodes), "--checkpoint-every", str(args.eval_every),
+        *common, *args.extra,
     ]  # fmt: skip
-    csv_path = run_dir / EVALUATIONS
-    rows: list[dict[str, float]] = []
+
+
+def finished(run_dir: Path, steps: int) -> bool:
+    """The run has its final model and its last evaluation at or beyond ``steps``."""
+    rows = read_rows(run_dir / EVALUATIONS)
+    return (
+        (run_dir / "final_model.zip").is_file() and bool(rows) and float(rows[-1]["low_level_steps"]) >= steps
+    )
+
+
+def train_one(task: str, algo: str, seed: int, steps: int, args: argparse.Namespace) -> str:
+    run_dir = run_dir_of(args.out, task, algo, seed)
+    if finished(run_dir, steps):
+        return f"{run_dir}: already finished"
+    command = train_command(task, algo, seed, steps, args, run_dir)
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    log = run_dir.parent / f"{run_dir.name}.log"
     start = time.perf_counter()
-    with subprocess.Popen(command, stdout=subprocess.DEVNULL) as process:
-        while True:
-            finished = process.poll() is not None
-            rows = read_new_rows(csv_path, rows, time.perf_counter() - start)
-            if finished:
-                break
-            time.sleep(0.5)
-    if process.returncode != 0:
-        raise SystemExit(f"{' '.join(command)} failed with exit status {process.returncode}")
-    return rows, time.perf_counter() - start
+    with log.open("a") as handle:
+        result = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, check=False)
+    seconds = time.perf_counter() - start
+    if result.returncode != 0:
+        return f"{run_dir}: hytl-train exited with {result.returncode} after {seconds:.0f} s (see {log})"
+    return f"{run_dir}: {seconds:.0f} s"
 
 
-def read_new_rows(csv_path: Path, rows: list[dict[str, float]], elapsed: float) -> list[dict[str, float]]:
-    """``rows`` plus the rows of ``csv_path`` not seen yet, stamped with ``elapsed``."""
-    if not csv_path.is_file():
-        return rows
-    with csv_path.open(newline="") as handle:
-        records = list(csv.DictReader(handle))
-    new = [
-        {"low_level_steps": float(record["low_level_steps"]), "success_rate": float(record["success_rate"]),
-         "mean_return": float(record["mean_return"]), "wall_clock_s": elapsed}
-        for record in records[len(rows) :]
-    ]  # fmt: skip
-    return rows + new
+def read_rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        return []
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def training_seconds(run_dir: Path) -> float:
+    """Wall-clock seconds of a run's training, summed over its sessions (SB3's time_elapsed)."""
+    total = 0.0
+    for progress in sorted((run_dir / "logs").glob("session_*/progress.csv")):
+        rows = read_rows(progress)
+        if rows:
+            total += float(rows[-1].get("time/time_elapsed") or 0.0)
+    return total
+
+
+def first_at(steps: np.ndarray, success: np.ndarray, level: float) -> str:
+    reached = np.flatnonzero(success >= level)
+    return f"{steps[reached[0]]:.0f}" if reached.size else "not reached"
+
+
+def report(args: argparse.Namespace) -> None:
+    """Copy the evaluations, draw the figure and write the table of every run under ``--out``."""
+    from hytl_sb3.plots import plot_curve_grid
+
+    args.docs.mkdir(parents=True, exist_ok=True)
+    success: dict[str, dict[str, list]] = {}
+    reward: dict[str, dict[str, list]] = {}
+    lines = [
+        "| task | method | seeds | low-level steps | success, last 3 evaluations (per seed) "
+        "| first success ≥ 0.5 | first success ≥ 0.9 | final normalized reward | wall-clock per run |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for task in args.tasks:
+        for algo in args.algos:
+            runs = []
+            for seed in args.seeds:
+                run_dir = run_dir_of(args.out, task, algo, seed)
+                rows = read_rows(run_dir / EVALUATIONS)
+                if not rows:
+                    continue
+                runs.append((seed, rows, training_seconds(run_dir)))
+                copy = args.docs / f"{task}-{algo}-seed{seed}.csv"
+                with copy.open("w", newline="") as handle:
+                    writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+                    writer.writeheader()
+                    writer.writerows(rows)
+            if not runs:
+                continue
+            for _, rows, _ in runs:
+                steps = np.array([float(row["low_level_steps"]) for row in rows])
+                rate = np.array([float(row["success_rate"]) for row in rows])
+                normalized = (
+                    np.array([float(row["mean_step_reward"]) for row in rows]) / MAX_TASK_REWARD[task]
+                )
+                success.setdefault(task, {}).setdefault(algo, []).append((steps, rate))
+                reward.setdefault(task, {}).setdefault(algo, []).append((steps, normalized))
+            last3 = "; ".join(
+                ", ".join(f"{float(row['success_rate']):.1f}" for row in rows[-3:]) for _, rows, _ in runs
+            )
+            reached_half = ", ".join(first_at(steps, rate, 0.5) for steps, rate in success[task][algo])
+            reached_most = ", ".join(first_at(steps, rate, 0.9) for steps, rate in success[task][algo])
+            final_reward = ", ".join(f"{curve[1][-1]:.2f}" for curve in reward[task][algo])
+            steps_reached = ", ".join(f"{float(rows[-1]['low_level_steps']):.0f}" for _, rows, _ in runs)
+            wall = ", ".join(f"{seconds / 60:.0f} min" if seconds else "–" for _, _, seconds in runs)
+            seeds = ", ".join(str(seed) for seed, _, _ in runs)
+            lines.append(
+                f"| {task} | {algo} | {seeds} | {steps_reached} | {last3} | {reached_half} | {reached_most} "
+                f"| {final_reward} | {wall} |"
+            )
+    if not success:
+        raise SystemExit(f"no run under {args.out} has evaluations yet")
+    figure = plot_curve_grid(
+        {"evaluation success rate": success, "normalized reward per call": reward},
+        args.docs / "learning_curves.png",
+        band="range",
+        ylims={"evaluation success rate": (-0.05, 1.05)},
+    )
+    table = args.docs / "learning_results.md"
+    table.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"wrote {figure}, {table} and the per-run CSVs in {args.docs}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="HyTL-Lift-v0")
+    parser.add_argument("--tasks", nargs="+", default=list(ENV_IDS), choices=list(ENV_IDS))
     parser.add_argument("--algos", nargs="+", default=["hytl", "maple"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
-    parser.add_argument("--steps", type=int, default=150_000, help="low-level steps per run")
-    parser.add_argument("--eval-every", type=int, default=15_000, help="low-level steps between evaluations")
-    parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads per run")
-    parser.add_argument("--target", type=float, default=0.9, help="success rate to report reaching")
-    parser.add_argument("--out", type=Path, default=Path("runs/bench_learning"), help="folder of the runs")
     parser.add_argument(
-        "extra", nargs="*", help="further hytl-train options after --, e.g. -- --batch-size 256"
+        "--steps",
+        type=int,
+        help="low-level steps per run (default: per task, Lift 100k, Stack 300k, others 150k)",
     )
+    parser.add_argument("--eval-every", type=int, default=5_000, help="low-level steps between evaluations")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--profile", default="cpu", help="hytl-train --profile of new runs")
+    parser.add_argument("--jobs", type=int, default=2, help="runs training at once (one core each)")
+    parser.add_argument("--out", type=Path, default=Path("runs/bench_learning"), help="folder of the runs")
+    parser.add_argument("--docs", type=Path, default=Path("docs/learning"), help="folder of the results")
+    parser.add_argument("--report", action="store_true", help="only write the figure and table")
+    parser.add_argument("extra", nargs="*", help="further hytl-train options of new runs, after --")
     args = parser.parse_args()
-    stamp = time.strftime("%Y%m%d-%H%M%S")
 
-    results: dict[str, list[tuple[list[dict[str, float]], float]]] = {}
-    for algo in args.algos:
-        for seed in args.seeds:
-            run_dir = args.out / f"{stamp}-{algo}-seed{seed}"
-            rows, seconds = run_training(algo, seed, args, run_dir)
-            results.setdefault(algo, []).append((rows, seconds))
-            print(f"{algo} seed {seed}: {seconds:.0f} s wall-clock, {len(rows)} evaluations ({run_dir})")
-
-    print(
-        f"\n{args.env}, {args.steps} low-level steps, seeds {args.seeds}, {args.eval_episodes} eval episodes"
-    )
-    for algo, runs in results.items():
-        n_evals = min(len(rows) for rows, _ in runs)
-        print(f"\n{algo}: wall-clock per run {', '.join(f'{seconds:.0f} s' for _, seconds in runs)}")
-        print(f"  {'low-level steps':>16}{'success (mean)':>16}{'per seed':>20}{'wall-clock (mean)':>20}")
-        reached = None
-        for index in range(n_evals):
-            steps = runs[0][0][index]["low_level_steps"]
-            success = [rows[index]["success_rate"] for rows, _ in runs]
-            wall = np.mean([rows[index]["wall_clock_s"] for rows, _ in runs])
-            per_seed = " ".join(f"{value:.2f}" for value in success)
-            print(f"  {steps:>16.0f}{np.mean(success):>16.2f}{per_seed:>20}{wall:>18.0f} s")
-            if reached is None and np.mean(success) >= args.target:
-                reached = (steps, wall)
-        if reached is None:
-            print(f"  mean success never reached {args.target} within {args.steps} low-level steps")
-        else:
-            print(f"  mean success >= {args.target} at {reached[0]:.0f} low-level steps, {reached[1]:.0f} s")
+    if not args.report:
+        jobs = [
+            (task, algo, seed, args.steps or DEFAULT_STEPS[task])
+            for task in args.tasks
+            for algo in args.algos
+            for seed in args.seeds
+        ]
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            for message in pool.map(lambda job: train_one(*job, args), jobs):
+                print(message, flush=True)
+    report(args)
 
 
 if __name__ == "__main__":

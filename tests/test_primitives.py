@@ -198,3 +198,23 @@ def test_config_replace():
     nut = CONFIG.replace(affordance_thresholds={**CONFIG.affordance_thresholds, "grasp": (0.06,) * 3})
     assert nut.affordance_thresholds["grasp"] == (0.06,) * 3
     assert CONFIG.affordance_thresholds["grasp"] == (0.03,) * 3
+
+
+def test_atomic_gripper_is_maples_binary_command() -> None:
+    config = PrimitiveConfig()
+    commands = {}
+    for value in (-1.0, -0.3, -0.09, 0.0, 0.05, 0.099, 0.1, 0.7):
+        params = np.zeros(primitives.PARAM_DIM)
+        params[4] = value
+        commands[value] = primitives.decode(primitives.ATOMIC, params, config).gripper
+    # |g| < 0.1 holds (a near-zero value must not open a held object), else its sign.
+    assert commands == {
+        -1.0: -1.0,
+        -0.3: -1.0,
+        -0.09: 0.0,
+        0.0: 0.0,
+        0.05: 0.0,
+        0.099: 0.0,
+        0.1: 1.0,
+        0.7: 1.0,
+    }

@@ -25,6 +25,8 @@ from gymnasium.utils.env_checker import check_env
 
 PRIMITIVE_NAMES = ("atomic", "reach", "grasp", "push", "release")
 NUM_PRIMITIVES = len(PRIMITIVE_NAMES)
+#: Low-level steps each primitive reports in ``info["low_level_steps"]``, as the real envs do.
+LOW_LEVEL_STEPS = (1, 15, 25, 20, 10)
 PARAMETER_DIM = 8
 MAX_LEN = 32
 #: token ids: 0 pad, then operators and propositions.
@@ -86,7 +88,11 @@ class FakeHybridLTLEnv(gymnasium.Env):
         correct = primitive == right_primitive
         parameter_error = abs(float(action[NUM_PRIMITIVES]) - float(self._state[3]))
         reward = float(correct) + 1.0 - parameter_error
-        info = {"is_success": correct and parameter_error < 0.1, "primitive_correct": correct}
+        info = {
+            "is_success": correct and parameter_error < 0.1,
+            "primitive_correct": correct,
+            "low_level_steps": LOW_LEVEL_STEPS[primitive],
+        }
         return self._observation(), reward, True, False, info
 
 

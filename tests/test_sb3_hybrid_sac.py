@@ -32,6 +32,7 @@ FAST = {
     "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
     "ltl2action_kwargs": {"hidden_dim": 16, "n_message_passing": 2, "output_dim": 16},
     "n_waypoints": 3,
+    "low_level_steps_per_gradient_step": None,  # one gradient step per call: one-call episodes
 }
 LEARNING_STEPS = 1_200
 
@@ -163,7 +164,9 @@ def test_save_load_round_trip_predicts_the_same(trained_hytl, tmp_path: Path) ->
         """
     )
     subprocess.run([sys.executable, "-c", script], check=True, cwd=Path(__file__).parent)
-    np.testing.assert_array_equal(np.load(tmp_path / "fresh.npy"), expected)
+    # A fresh process may pick other CPU kernels (other thread counts, reduction orders), which
+    # differ in the last bit of float32; the in-process round trip above is checked exactly.
+    np.testing.assert_allclose(np.load(tmp_path / "fresh.npy"), expected, rtol=0, atol=1e-6)
 
 
 def test_same_seed_same_result() -> None:
@@ -204,6 +207,43 @@ def test_sac_preset_only_uses_the_atomic_primitive() -> None:
     stored = model.replay_buffer.actions[: model.replay_buffer.pos, 0, :5]
     assert (stored.argmax(axis=1) == 0).all()  # warm-up actions too
     assert model.target_entropies()[0] == 0.0  # one allowed primitive: no discrete entropy
+
+
+def test_sac_continuous_target_counts_the_five_atomic_parameters() -> None:
+    model = make_model("sac", FakeHybridLTLEnv(), entropy_switch_steps=10, **FAST)
+    model._n_updates = 10
+    assert model.target_entropies() == (0.0, -5.0)
+
+
+class _CountUpdates(BaseCallback):
+    """Records, after every call, the low-level steps it reported and the gradient steps so far."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.low_level_steps: list[int] = []
+
+    def _on_step(self) -> bool:
+        self.low_level_steps.append(int(self.locals["infos"][0]["low_level_steps"]))
+        return True
+
+
+def test_update_ratio_counts_low_level_steps_not_calls() -> None:
+    model = make_model(
+        "maple",
+        FakeHybridLTLEnv(),
+        seed=0,
+        **{**FAST, "learning_starts": 20, "low_level_steps_per_gradient_step": 3.0},
+    )
+    model.set_logger(configure(None, []))
+    counter = _CountUpdates()
+    model.learn(60, callback=counter)
+    after_warm_up = sum(counter.low_level_steps[20:])  # calls 21..60 (the warm-up trains nothing)
+    assert model._n_updates == after_warm_up // 3
+    assert model._low_level_steps_to_train == pytest.approx(after_warm_up % 3)
+    assert set(counter.low_level_steps) > {1}  # long primitives counted as such
+    assert model._n_updates > 40  # more than one gradient step per call: the calls were long
+    with pytest.raises(ValueError, match="must be positive"):
+        make_model("maple", FakeHybridLTLEnv(), low_level_steps_per_gradient_step=0.0)
 
 
 def test_entropy_targets_follow_maples_schedule() -> None:

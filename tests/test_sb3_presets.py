@@ -10,7 +10,15 @@ import torch as th
 from test_sb3_fake_env import TOKEN_ARITY, FakeHybridLTLEnv, FakeVocabulary
 
 from hytl_sb3.ltl2action import LTL2ActionGNN
-from hytl_sb3.presets import PRESETS, MethodPreset, get_preset, make_model, token_arities
+from hytl_sb3.presets import (
+    PRESETS,
+    PROFILES,
+    MethodPreset,
+    get_preset,
+    make_model,
+    token_arities,
+    waypoint_shaping_weight,
+)
 from hytl_sb3.task_representation import LTLTransformer
 
 TINY = {
@@ -111,3 +119,42 @@ def test_a_tasks_discrete_entropy_factor_sets_the_second_phase_target() -> None:
     explicit = make_model("maple", env, seed=0, discrete_entropy_scales=(0.9, 0.6), **TINY)
     assert explicit.discrete_entropy_scales == (0.9, 0.6)
     assert make_model("maple", FakeHybridLTLEnv(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.5)
+
+
+def test_profiles_apply_before_the_callers_overrides() -> None:
+    paper = get_preset("hytl")
+    assert paper.batch_size == 1024 and paper.low_level_steps_per_gradient_step == 3.0
+    assert paper.entropy_switch_steps == 200_000 and paper.learning_rate == 3e-5
+    cpu = get_preset("hytl", "cpu")
+    assert {name: getattr(cpu, name) for name in PROFILES["cpu"]} == PROFILES["cpu"]
+    assert cpu.use_waypoints and cpu.ltl_encoder == "transformer"  # the method is untouched
+    assert get_preset("hytl", "cpu", batch_size=64).batch_size == 64
+    with pytest.raises(ValueError, match="valid profiles: paper, cpu"):
+        get_preset("hytl", "gpu")
+
+
+def test_waypoint_guidance_weight_per_task() -> None:
+    weights = {
+        task: waypoint_shaping_weight(get_preset("hytl"), task)
+        for task in (
+            "HyTL-Stack-v0",
+            "HyTL-NutAssembly-v0",
+            "HyTL-Cleanup-v0",
+            "HyTL-PegInsertion-v0",
+            "HyTL-Lift-v0",
+        )
+    }
+    assert weights == {
+        "HyTL-Stack-v0": 10.0,
+        "HyTL-NutAssembly-v0": 5.0,
+        "HyTL-Cleanup-v0": 10.0,
+        "HyTL-PegInsertion-v0": 2.0,
+        "HyTL-Lift-v0": 2.0,
+    }
+    assert waypoint_shaping_weight(get_preset("maple-way"), "HyTL-Stack-v0") == 10.0
+    assert waypoint_shaping_weight(get_preset("maple"), "HyTL-Stack-v0") == 0.0  # no waypoints
+    assert waypoint_shaping_weight(get_preset("hytl", waypoint_shaping_weight=0.0), "HyTL-Stack-v0") == 0.0
+    env = _lift_env()
+    assert make_model("hytl", env, seed=0, **TINY).waypoint_shaping_weight == 2.0
+    assert make_model("traps-tf-ltl", env, seed=0, **TINY).waypoint_shaping_weight == 0.0
+    env.close()
