@@ -159,19 +159,22 @@ PRESETS: dict[str, MethodPreset] = {
 #: Named sets of learning fields applied on top of a preset (before the caller's overrides).
 #: ``"paper"``: MAPLE's scale unchanged. ``"cpu"``: what learned fastest per CPU-minute on a
 #: 2-core machine (measurements in ``docs/performance.md``): a 256 batch at a 10× learning
-#: rate, one gradient step per 6 low-level steps, a 3k-low-level-step warm-up, and the
-#: entropy targets switched to MAPLE's second phase after 2k gradient steps, so that the
-#: primitive choice sharpens within the first tens of thousands of low-level steps.
+#: rate, one gradient step per 4 low-level steps, a 500-call warm-up, and MAPLE's entropy
+#: schedule compressed: the near-uniform primitive choice (0.97 ln K) for the first 8000
+#: gradient steps (~37k low-level steps), in which the critic sees every primitive from the
+#: states that matter (a grasped cube), then 0.5 ln K, which sharpens the deterministic
+#: policy. Switching after 2000 gradient steps instead left Lift's primitive choice stuck on
+#: grasp/atomic/release (0.4 evaluation success at 90k low-level steps, 0.0 at 100k).
 PROFILES: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu": {
         "batch_size": 256,
         "learning_rate": 3e-4,
-        "learning_starts": 300,
+        "learning_starts": 500,
         "buffer_size": 300_000,
         "tau": 5e-3,
-        "low_level_steps_per_gradient_step": 6.0,
-        "entropy_switch_steps": 2_000,
+        "low_level_steps_per_gradient_step": 4.0,
+        "entropy_switch_steps": 8_000,
     },
 }
 

@@ -23,38 +23,43 @@ from hytl_envs.registration import ENV_IDS
 from hytl_envs.scripted import make_policy
 
 
-def run(env_id: str, seeds: range, ltl: str | None, video: str | None) -> tuple[float, float, float]:
-    """Success rate, mean low-level steps and seconds per episode of the scripted policy."""
+def run(env_id: str, seeds: range, ltl: str | None, video: str | None) -> tuple[float, float, float, float]:
+    """Success rate, mean low-level steps to success, mean reward per primitive call over whole
+    episodes (the paper's y-axis), and seconds per episode of the scripted policy."""
     kwargs = {"seed": seeds.start} if ltl is None else {"seed": seeds.start, "ltl": ltl}
     if video:
         kwargs["render_mode"] = "rgb_array"
     env = gymnasium.make(env_id, **kwargs)
     policy = make_policy(env)
-    successes, steps, frames = [], [], []
+    successes, steps, rewards, frames = [], [], [], []
     start = time.perf_counter()
     for seed in seeds:
         obs, info = env.reset(seed=seed)
         if video:
             frames.append(env.render())
+        success_at = None
         while True:
-            obs, _, terminated, truncated, info = env.step(policy(obs))
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            rewards.append(float(reward))
+            if info["is_success"] and success_at is None:
+                success_at = info["episode_low_level_steps"]
             if video:
                 frames.append(env.render())
             if terminated or truncated:
                 break
         successes.append(info["is_success"])
-        steps.append(info["episode_low_level_steps"])
-        print(
-            f"  {env_id} seed {seed}: {'success' if info['is_success'] else 'failure'} "
-            f"in {info['episode_low_level_steps']} low-level steps, formula left: {info['ltl']}"
-        )
+        if success_at is not None:
+            steps.append(success_at)
+        outcome = f"success at low-level step {success_at}" if success_at is not None else "failure"
+        print(f"  {env_id} seed {seed}: {outcome}, formula at the end: {info['ltl']}")
     elapsed = (time.perf_counter() - start) / len(seeds)
     env.close()
     if video:
         import imageio.v2 as imageio  # only needed to save a video
 
         imageio.mimsave(video, frames, duration=0.1)
-    return float(np.mean(successes)), float(np.mean(steps)), elapsed
+    mean_steps = float(np.mean(steps)) if steps else float("nan")
+    return float(np.mean(successes)), mean_steps, float(np.mean(rewards)), elapsed
 
 
 def main() -> None:
@@ -69,9 +74,9 @@ def main() -> None:
     seeds = range(args.first_seed, args.first_seed + args.episodes)
     rows = [(env_id, *run(env_id, seeds, args.ltl, args.video)) for env_id in args.tasks]
     print(f"\nscripted policy, seeds {seeds.start}-{seeds.stop - 1}")
-    print(f"{'task':<22}{'success':>9}{'low-level steps':>17}{'s/episode':>11}")
-    for env_id, rate, steps, seconds in rows:
-        print(f"{env_id:<22}{rate:>8.0%}{steps:>17.1f}{seconds:>11.2f}")
+    print(f"{'task':<22}{'success':>9}{'steps to success':>18}{'reward per call':>17}{'s/episode':>11}")
+    for env_id, rate, steps, reward, seconds in rows:
+        print(f"{env_id:<22}{rate:>8.0%}{steps:>18.1f}{reward:>17.2f}{seconds:>11.2f}")
 
 
 if __name__ == "__main__":

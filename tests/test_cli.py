@@ -262,6 +262,22 @@ def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
         resolve(["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "bad.yaml")])
 
 
+def test_profile_sets_learning_fields_under_the_command_line(tmp_path: Path) -> None:
+    from hytl_sb3.presets import PROFILES
+
+    out = tmp_path / "cpu"
+    arguments = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--profile", "cpu", "--steps", "150"]
+    train([*arguments, "--out", str(out), "--eval-every", "150", *TINY])
+    config = json.loads((out / "config.json").read_text())
+    assert config["profile"] == "cpu"
+    preset = config["preset"]
+    assert preset["batch_size"] == 32  # the command line wins over the profile
+    for name in ("low_level_steps_per_gradient_step", "entropy_switch_steps", "learning_rate", "tau"):
+        assert preset[name] == PROFILES["cpu"][name], name
+    with pytest.raises(SystemExit):
+        train([*arguments[:-4], "--profile", "laptop", "--steps", "150", "--out", str(tmp_path / "x")])
+
+
 def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path) -> None:
     # Asking a SubprocVecEnv worker for an attribute its env lacks kills the worker: make_model
     # and HybridSAC.load must ask the real envs only for what they have.

@@ -143,8 +143,12 @@ def test_save_load_round_trip_predicts_the_same(trained_hytl, tmp_path: Path) ->
     model.save(path)
 
     loaded = HybridSAC.load(path)
+    for name, value in model.policy.state_dict().items():  # every weight restored exactly
+        assert th.equal(loaded.policy.state_dict()[name], value), name
     actions, _ = loaded.predict(batch, deterministic=True)
-    np.testing.assert_array_equal(actions, expected)
+    # The same weights may still give float32 results one ulp apart: the attention kernels
+    # PyTorch picks for a freshly loaded module can differ from the trained one's.
+    np.testing.assert_allclose(actions, expected, rtol=0, atol=1e-6)
     assert th.equal(loaded.log_ent_coef_discrete, model.log_ent_coef_discrete)
     assert th.equal(loaded.log_ent_coef_continuous, model.log_ent_coef_continuous)
     for name, value in model.policy.planner.state_dict().items():
@@ -164,8 +168,7 @@ def test_save_load_round_trip_predicts_the_same(trained_hytl, tmp_path: Path) ->
         """
     )
     subprocess.run([sys.executable, "-c", script], check=True, cwd=Path(__file__).parent)
-    # A fresh process may pick other CPU kernels (other thread counts, reduction orders), which
-    # differ in the last bit of float32; the in-process round trip above is checked exactly.
+    # A fresh process may pick other CPU kernels too (other thread counts, reduction orders).
     np.testing.assert_allclose(np.load(tmp_path / "fresh.npy"), expected, rtol=0, atol=1e-6)
 
 
