@@ -47,7 +47,7 @@ def run_episode(env, fast: bool, seed: int) -> tuple[np.ndarray, int, list[np.nd
 def test_fast_loop_matches_robosuite_step(env):
     fast_qpos, fast_steps, fast_states, fast_rewards = run_episode(env, fast=True, seed=21)
     stock_qpos, stock_steps, stock_states, stock_rewards = run_episode(env, fast=False, seed=21)
-    assert fast_steps == stock_steps == HORIZON  # a whole episode, not one cut short by success
+    assert fast_steps == stock_steps >= HORIZON  # a whole episode (the last primitive runs to its end)
     np.testing.assert_allclose(fast_qpos, stock_qpos, rtol=0, atol=1e-6)
     np.testing.assert_allclose(np.stack(fast_states), np.stack(stock_states), rtol=0, atol=1e-6)
     np.testing.assert_allclose(fast_rewards, stock_rewards, rtol=0, atol=1e-6)
