@@ -7,8 +7,9 @@ every ``--eval-every`` low-level steps with ``--eval-episodes`` deterministic ep
 ``hytl-train --resume`` (a finished one is left as it is), so a long benchmark spans several
 sittings: rerun the same command.
 
-When the runs are done (or with ``--report`` alone, from whatever the folders hold) it writes to
-``--docs``:
+A ``--variant NAME`` with its own ``hytl-train`` options after ``--`` (an ablation) trains into
+``OUT/TASK/METHOD-NAME-seedN`` and is reported as its own method. When the runs are done (or
+with ``--report`` alone) it writes, for every run folder under ``OUT/TASK``, to ``--docs``:
 
 - ``TASK-METHOD-seedN.csv``: each run's ``evaluations.csv``, with the wall-clock seconds;
 - ``learning_curves.png``: success rate and normalized reward (mean reward per primitive call
@@ -23,6 +24,8 @@ Usage (hours of CPU time for the full set; see docs/performance.md for the measu
     python scripts/bench_learning.py                                   # every task, 2 seeds
     python scripts/bench_learning.py --tasks HyTL-Lift-v0 --seeds 0 1 --algos hytl
     python scripts/bench_learning.py --report                          # figure and table only
+    python scripts/bench_learning.py --tasks HyTL-Lift-v0 --algos hytl --seeds 0 \
+        --variant no-guidance -- --waypoint-shaping-weight 0          # the guidance ablation
     python scripts/bench_learning.py --tasks HyTL-Lift-v0 --steps 5000 --eval-every 2500 --out /tmp/b
 """
 
@@ -52,8 +55,9 @@ DEFAULT_STEPS = {
 }
 
 
-def run_dir_of(out: Path, task: str, algo: str, seed: int) -> Path:
-    return out / task / f"{algo}-seed{seed}"
+def run_dir_of(out: Path, task: str, algo: str, seed: int, variant: str = "") -> Path:
+    """``OUT/TASK/ALGO-seedN``, or ``OUT/TASK/ALGO-VARIANT-seedN`` for a named variant."""
+    return out / task / (f"{algo}-{variant}-seed{seed}" if variant else f"{algo}-seed{seed}")
 
 
 def train_command(
@@ -90,7 +94,7 @@ def finished(run_dir: Path, steps: int) -> bool:
 
 
 def train_one(task: str, algo: str, seed: int, steps: int, args: argparse.Namespace) -> str:
-    run_dir = run_dir_of(args.out, task, algo, seed)
+    run_dir = run_dir_of(args.out, task, algo, seed, args.variant)
     if finished(run_dir, steps):
         return f"{run_dir}: already finished"
     command = train_command(task, algo, seed, steps, args, run_dir)
@@ -116,9 +120,10 @@ def training_seconds(run_dir: Path) -> float:
     """Wall-clock seconds of a run's training, summed over its sessions (SB3's time_elapsed)."""
     total = 0.0
     for progress in sorted((run_dir / "logs").glob("session_*/progress.csv")):
-        rows = read_rows(progress)
-        if rows:
-            total += float(rows[-1].get("time/time_elapsed") or 0.0)
+        elapsed = [
+            float(row["time/time_elapsed"]) for row in read_rows(progress) if row.get("time/time_elapsed")
+        ]
+        total += max(elapsed, default=0.0)
     return total
 
 
@@ -140,10 +145,14 @@ def report(args: argparse.Namespace) -> None:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for task in args.tasks:
-        for algo in args.algos:
+        labels: dict[str, list[tuple[int, Path]]] = {}
+        for run_dir in sorted((args.out / task).glob("*-seed*")):
+            label, _, seed = run_dir.name.rpartition("-seed")
+            if run_dir.is_dir() and seed.isdigit() and int(seed) in args.seeds:
+                labels.setdefault(label, []).append((int(seed), run_dir))
+        for algo, run_dirs in labels.items():
             runs = []
-            for seed in args.seeds:
-                run_dir = run_dir_of(args.out, task, algo, seed)
+            for seed, run_dir in run_dirs:
                 rows = read_rows(run_dir / EVALUATIONS)
                 if not rows:
                     continue
@@ -206,7 +215,16 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="runs training at once (one core each)")
     parser.add_argument("--out", type=Path, default=Path("runs/bench_learning"), help="folder of the runs")
     parser.add_argument("--docs", type=Path, default=Path("docs/learning"), help="folder of the results")
-    parser.add_argument("--report", action="store_true", help="only write the figure and table")
+    parser.add_argument(
+        "--variant",
+        default="",
+        help="name of a variant of the methods (its runs go to ALGO-VARIANT-seedN; give its options after --)",
+    )
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="only write the figure and table (of every run folder under --out)",
+    )
     parser.add_argument("extra", nargs="*", help="further hytl-train options of new runs, after --")
     args = parser.parse_args()
 
