@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import shutil
 import subprocess
 import sys
 import time
@@ -157,11 +158,7 @@ def report(args: argparse.Namespace) -> None:
                 if not rows:
                     continue
                 runs.append((seed, rows, training_seconds(run_dir)))
-                copy = args.docs / f"{task}-{algo}-seed{seed}.csv"
-                with copy.open("w", newline="") as handle:
-                    writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-                    writer.writeheader()
-                    writer.writerows(rows)
+                shutil.copyfile(run_dir / EVALUATIONS, args.docs / f"{task}-{algo}-seed{seed}.csv")
             if not runs:
                 continue
             for _, rows, _ in runs:

@@ -54,7 +54,7 @@ from hytl_sb3.cli.common import (
 )
 from hytl_sb3.config import apply_overrides, field_types, load_config_file
 from hytl_sb3.hybrid_sac import HybridSAC
-from hytl_sb3.presets import PROFILES, make_model
+from hytl_sb3.presets import PROFILES, get_preset, make_model
 
 #: This command's own options that a config file may set (everything else is a preset field).
 RUN_OPTIONS = (
@@ -290,11 +290,10 @@ def train(argv: Sequence[str] | None = None) -> Path:
         env_id = check_env_id(options["env"])
         seed = int(options.get("seed", 0))
         profile = options.get("profile", "paper")
-        if profile not in PROFILES:
-            raise UsageError(f"unknown profile {profile!r}; valid profiles: {', '.join(PROFILES)}")
         try:
-            preset = dataclasses.replace(check_preset(options["algo"]), **PROFILES[profile])
-            preset = apply_overrides(preset, options["preset_overrides"])
+            preset = apply_overrides(
+                get_preset(check_preset(options["algo"]), profile), options["preset_overrides"]
+            )
         except ValueError as error:
             raise UsageError(str(error)) from error
         preset = dataclasses.replace(preset, seed=seed)
