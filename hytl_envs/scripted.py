@@ -2,9 +2,9 @@
 
 :func:`make_policy` returns, for a HyTL env, a callable from an observation to a hybrid action
 that reads only the env's public interface: the observation (its state vector, and the
-progressed formula through :attr:`~hytl_envs.core.HyTLEnv.vocabulary`), the affordance
-:meth:`~hytl_envs.core.HyTLEnv.keypoints`, :meth:`~hytl_envs.core.HyTLEnv.encode_action` and
-:meth:`~hytl_envs.core.HyTLEnv.gripper_yaw`. It never reads the simulator.
+progressed formula through :attr:`~hytl_envs.env.HyTLEnv.vocabulary`), the affordance
+:meth:`~hytl_envs.env.HyTLEnv.keypoints`, :meth:`~hytl_envs.env.HyTLEnv.encode_action` and
+:meth:`~hytl_envs.env.HyTLEnv.gripper_yaw`. It never reads the simulator.
 
 Each policy is reactive: at every call it decodes the progressed formula, asks which of the
 task's propositions would make it progress (:func:`wanted_propositions`), and picks the
@@ -35,7 +35,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from hytl_envs.core import HyTLEnv
+from hytl_envs.env import HyTLEnv
 from hytl_envs.ltl import FALSE, TRUE, Formula, progress
 from hytl_envs.primitives import nearest_symmetric_yaw, wrap_angle
 
@@ -43,7 +43,7 @@ from hytl_envs.primitives import nearest_symmetric_yaw, wrap_angle
 Action = tuple[int, np.ndarray]
 Policy = Callable[[dict[str, np.ndarray]], Action]
 
-#: Robot part of the state vector (see :class:`~hytl_envs.core.HyTLEnv`).
+#: Robot part of the state vector (see :class:`~hytl_envs.env.HyTLEnv`).
 EEF = slice(0, 3)
 GRIPPER_QPOS = slice(7, 9)
 OBJECT = 11  # the task's object observation starts here

@@ -39,7 +39,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import hytl_envs  # noqa: F401  (registers the ids)
-from hytl_envs.core import controller_config
+from hytl_envs.env import controller_config
 from hytl_envs.wrappers import FlattenHybridAction
 
 

@@ -34,7 +34,7 @@ from hytl_sb3.cli.train import train
 
 def parts() -> dict[str, list[Any]]:
     """The functions whose cumulative time makes up each part (none calls another)."""
-    from hytl_envs.core import HyTLEnv
+    from hytl_envs.env import HyTLEnv
     from hytl_sb3.hybrid_sac import HybridSAC
 
     return {"env": [HyTLEnv.step, HyTLEnv.reset], "gradient steps": [HybridSAC.train]}

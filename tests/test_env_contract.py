@@ -30,7 +30,7 @@ def env(request):
 
 def test_import_is_cheap():
     code = (
-        "import sys, hytl_envs, hytl_envs.core, hytl_envs.primitives, hytl_envs.tasks, hytl_envs.wrappers; "
+        "import sys, hytl_envs, hytl_envs.env, hytl_envs.primitives, hytl_envs.tasks, hytl_envs.wrappers; "
         "heavy = sorted(m for m in ('torch', 'stable_baselines3', 'robosuite', 'mujoco') if m in sys.modules); "
         "print(','.join(heavy))"
     )

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from robosuite.environments.manipulation.lift import Lift
 
-from hytl_envs.core import HyTLEnv, as_keypoint_lists
+from hytl_envs.env import HyTLEnv, as_keypoint_lists
 
 #: MAPLE's table placement: table top centre at (-0.075, 0, 0.8).
 TABLE_OFFSET = (-0.075, 0.0, 0.8)
@@ -64,7 +64,7 @@ class LiftEnv(HyTLEnv):
     unless ``terminate_on_success=True``. Terminated when the formula progresses to false.
 
     ## Arguments
-    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
+    See :class:`hytl_envs.env.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
     ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``, ``affordance_penalty``.
 
     ## Task specification

@@ -3,7 +3,7 @@
 The four paper tasks (Stack, Nut Assembly, Cleanup, Peg Insertion) are robosuite models in
 :mod:`hytl_envs.tasks.models` that implement labels, keypoints, the object observation, the
 shaped reward and the primitive overrides themselves (:class:`~hytl_envs.tasks.models.common.HyTLTaskModel`).
-:class:`ModelTaskEnv` is the thin :class:`~hytl_envs.core.HyTLEnv` over such a model; each task
+:class:`ModelTaskEnv` is the thin :class:`~hytl_envs.env.HyTLEnv` over such a model; each task
 module subclasses it once, naming its model class.
 """
 
@@ -13,12 +13,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from hytl_envs.core import HyTLEnv, as_keypoint_lists
+from hytl_envs.env import HyTLEnv, as_keypoint_lists
 from hytl_envs.tasks.models.common import HyTLTaskModel
 
 
 class ModelTaskEnv(HyTLEnv):
-    """A :class:`~hytl_envs.core.HyTLEnv` whose task hooks are the robosuite model's own.
+    """A :class:`~hytl_envs.env.HyTLEnv` whose task hooks are the robosuite model's own.
 
     Subclasses set :attr:`model_class` and take :attr:`propositions`, :attr:`default_ltl`,
     :attr:`primitive_config` (``PrimitiveConfig().replace(**model.primitive_overrides)``) and

@@ -47,7 +47,7 @@ class StackEnv(ModelTaskEnv):
     unless ``terminate_on_success=True``. Terminated when the formula progresses to false.
 
     ## Arguments
-    See :class:`hytl_envs.core.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
+    See :class:`hytl_envs.env.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``, ``control_freq``,
     ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``, ``affordance_penalty``.
 
     ## Task specification

@@ -31,8 +31,22 @@ from hytl_envs import primitives
 from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveConfig
 
-#: Dimensions of the robot part of the state: eef pos (3), eef quat (4), gripper qpos (2), qvel (2).
-ROBOT_STATE_DIM = 11
+# The layout of the ``"state"`` observation of every HyTL task: the robot part, then the task's
+# object state. Scripted policies and the learning side read the state through these slices.
+#: Grip-site position (x, y, z) in the world frame, in m.
+EEF_POS = slice(0, 3)
+#: Hand orientation, a unit quaternion in xyzw order.
+EEF_QUAT = slice(3, 7)
+#: Positions of the two gripper finger joints.
+GRIPPER_QPOS = slice(7, 9)
+#: Velocities of the two gripper finger joints.
+GRIPPER_QVEL = slice(9, 11)
+#: The robot part of the state.
+ROBOT_STATE = slice(0, 11)
+#: The task's object state (its layout is in each task's docstring).
+OBJECT_STATE = slice(11, None)
+#: Dimensions of the robot part of the state.
+ROBOT_STATE_DIM = ROBOT_STATE.stop
 #: Bound of every state value (positions in m, quaternions, gripper joints): never reached in
 #: practice; the state is clipped to it so that ``observation_space.contains(obs)`` always holds.
 STATE_BOUND = 10.0
