@@ -24,12 +24,14 @@ from hytl_envs.ltl.formula import (
     build,
 )
 
+#: Token id of padding: token rows end in pads, and encoders mask them.
 PAD = 0
 
 #: Operator tokens of the co-safe fragment, in id order (ids 1…6), then the constants (7, 8).
 OPERATOR_TOKENS: tuple[str, ...] = (NOT, NEXT, EVENTUALLY, UNTIL, AND, OR)
 CONSTANT_TOKENS: tuple[str, ...] = (TRUE_OP, FALSE_OP)
-_ARITY = {NOT: 1, NEXT: 1, EVENTUALLY: 1, UNTIL: 2, AND: 2, OR: 2}
+#: Number of operands of every operator token (constants and propositions have none).
+OPERATOR_ARITY: dict[str, int] = {NOT: 1, NEXT: 1, EVENTUALLY: 1, UNTIL: 2, AND: 2, OR: 2}
 
 
 class Vocabulary:
@@ -61,7 +63,7 @@ class Vocabulary:
         self._proposition_ids = {name: index + 9 for index, name in enumerate(names)}
         self._arity = np.zeros(len(self.tokens), dtype=np.int64)
         for op, index in self._operator_ids.items():
-            self._arity[index] = _ARITY[op]
+            self._arity[index] = OPERATOR_ARITY[op]
 
     def __len__(self) -> int:
         """Number of ids, padding included (an embedding table needs this many rows)."""
@@ -143,7 +145,7 @@ class Vocabulary:
             token = values[position]
             if token in ops_by_id:
                 op = ops_by_id[token]
-                arity = _ARITY[op]
+                arity = OPERATOR_ARITY[op]
                 if len(stack) < arity:
                     raise ValueError(f"operator '{op}' at position {position} is missing operands")
                 operands = [stack.pop() for _ in range(arity)]
@@ -170,3 +172,6 @@ class Vocabulary:
         if len(stack) != 1:
             raise ValueError(f"token sequence holds {len(stack)} formulas, not one: {values[:length]}")
         return stack[0]
+
+
+__all__ = ["CONSTANT_TOKENS", "OPERATOR_ARITY", "OPERATOR_TOKENS", "PAD", "Vocabulary"]
