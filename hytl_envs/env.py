@@ -1,7 +1,8 @@
 """The TL-PAMDP environment base class shared by every HyTL task.
 
-:class:`HyTLEnv` is a :class:`gymnasium.Env` that owns a robosuite environment (not robosuite's
-``GymWrapper``: see ``shared/spec/pitfalls.md``). One :meth:`HyTLEnv.step` executes one
+:class:`HyTLEnv` is a :class:`gymnasium.Env` that owns a robosuite environment, the task's
+model (:class:`~hytl_envs.tasks.common.HyTLTaskModel`), rather than wrapping robosuite's
+``GymWrapper``, whose flat observations and step loop do not fit a hybrid action. One :meth:`HyTLEnv.step` executes one
 behaviour primitive (:mod:`hytl_envs.primitives`) as a loop of low-level controller steps,
 labels the new state, progresses the sc-LTL task formula (:mod:`hytl_envs.ltl`) and returns
 
@@ -11,15 +12,14 @@ with ``r_env`` the task's shaped reward at the primitive's last low-level step, 
 -affordance_penalty · (1 - affordance)`` and ``r_phi = +reward_phi`` at every call at which the
 progressed formula is true, ``-reward_phi`` when it becomes false (the paper's Eq. 1 for an
 episode that runs its whole budget, as MAPLE's episodes do: see ``docs/performance.md``). A task
-subclass supplies the robosuite model, the object observation, the labels, the affordance
-keypoints and (optionally) the shaped reward.
+subclass names its :class:`~hytl_envs.tasks.TaskSpec` and its robosuite model, which supplies
+the object observation, the labels, the affordance keypoints and the shaped reward.
 
 robosuite is imported lazily (inside methods), so importing this module stays cheap.
 """
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, SupportsFloat
 
@@ -30,6 +30,8 @@ from gymnasium import spaces
 from hytl_envs import primitives
 from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveConfig
+from hytl_envs.simulation.arm import RobosuiteArm, controller_config
+from hytl_envs.tasks import TaskSpec
 
 # The layout of the ``"state"`` observation of every HyTL task: the robot part, then the task's
 # object state. Scripted policies and the learning side read the state through these slices.
@@ -50,118 +52,16 @@ ROBOT_STATE_DIM = ROBOT_STATE.stop
 #: Bound of every state value (positions in m, quaternions, gripper joints): never reached in
 #: practice; the state is clipped to it so that ``observation_space.contains(obs)`` always holds.
 STATE_BOUND = 10.0
-#: robosuite's horizon is never reached: the low-level budget is counted here.
-_ROBOSUITE_HORIZON = 10**9
-
-
-def controller_config(robot: str = "Panda") -> dict[str, Any]:
-    """robosuite 1.5 composite controller config: OSC_POSE, absolute goals in the world frame.
-
-    MAPLE's gains (kp 150, damping ratio 1) are robosuite's defaults. Goal clipping and the
-    top-down orientation are done by the primitives, since robosuite 1.5's OSC refuses
-    position and orientation limits.
-    """
-    from robosuite.controllers import load_composite_controller_config
-
-    config = load_composite_controller_config(robot=robot)  # the robot's default BASIC config
-    for part in config["body_parts"].values():
-        if part.get("type") == "OSC_POSE":
-            part["input_type"] = "absolute"
-            part["input_ref_frame"] = "world"
-    return config
-
-
-class RobosuiteArm:
-    """The :class:`hytl_envs.primitives.Arm` of a single-arm robosuite env.
-
-    :meth:`step` is the one place where a low-level control step is taken. By default it runs
-    :class:`hytl_envs.simulation.FastController`: the 50 MuJoCo substeps of a control step in one
-    compiled function with exactly the physics of robosuite's ``env.step`` (the same OSC_POSE
-    maths, gripper actuation and call sequence; tests compare joint positions), and none of the
-    observables, reward or done flag robosuite also computes at every control step: the HyTL env
-    reads the simulator state once per primitive call. ``fast=False`` calls robosuite's
-    ``env.step`` itself.
-
-    Args:
-        sim_env: the robosuite env.
-        fast: take control steps with the compiled loop (else with robosuite's ``env.step``).
-    """
-
-    def __init__(self, sim_env: Any, fast: bool = True) -> None:
-        from hytl_envs.simulation import FastController
-
-        self._sim_env = sim_env
-        self._robot = sim_env.robots[0]
-        self._arm_name = self._robot.arms[0]
-        self._site_id = self._robot.eef_site_id[self._arm_name]
-        self._action = np.zeros(self._robot.action_dim)
-        if not fast:
-            self._controller: Any = _RobosuiteStep(sim_env, reason="built with fast=False")
-            return
-        try:
-            self._controller = FastController(sim_env, fast=True)
-        except (RuntimeError, ValueError) as error:
-            # The compiled loop needs Linux, numpy's bundled OpenBLAS (to reproduce np.dot bit for
-            # bit) and a single fixed-base arm on OSC_POSE; otherwise robosuite's own step.
-            warnings.warn(
-                f"fast low-level loop unavailable ({error}); using robosuite's env.step", stacklevel=3
-            )
-            self._controller = _RobosuiteStep(sim_env, reason=str(error))
-
-    @property
-    def fast(self) -> bool:
-        """Whether control steps run in the compiled loop (``False``: robosuite's ``env.step``)."""
-        return self._controller.fast
-
-    @fast.setter
-    def fast(self, value: bool) -> None:
-        self._controller.fast = bool(value)
-
-    @property
-    def _data(self) -> Any:
-        return self._sim_env.sim.data._data
-
-    def eef_pos(self) -> np.ndarray:
-        return self._data.site_xpos[self._site_id].copy()
-
-    def eef_yaw(self) -> float:
-        return primitives.yaw_of_rotation(self._data.site_xmat[self._site_id].reshape(3, 3))
-
-    def step(self, goal_pos: np.ndarray, goal_yaw: float, gripper: float) -> None:
-        action = self._action
-        action[0:3] = goal_pos
-        action[3:6] = primitives.top_down_rotvec(goal_yaw)
-        action[6] = gripper
-        self._controller.step(action)
-
-
-class _RobosuiteStep:
-    """The control step of robosuite's ``env.step``, where the compiled loop is unavailable."""
-
-    def __init__(self, sim_env: Any, reason: str) -> None:
-        self._sim_env = sim_env
-        self._reason = reason
-
-    @property
-    def fast(self) -> bool:
-        return False
-
-    @fast.setter
-    def fast(self, value: bool) -> None:
-        if value:
-            raise RuntimeError(f"the fast low-level loop is unavailable here: {self._reason}")
-
-    def step(self, action: np.ndarray) -> None:
-        self._sim_env.step(action)
 
 
 class HyTLEnv(gymnasium.Env):
     """Base class of the HyTL tasks: a TL-PAMDP over MAPLE's primitives on robosuite 1.5.
 
-    Subclasses set :attr:`propositions`, :attr:`default_ltl` (and :attr:`primitive_config` if
-    they change the primitive geometry) and implement :meth:`_make_sim`,
-    :meth:`_object_state`, :meth:`labels` and :meth:`keypoints`; :meth:`_task_reward`
-    defaults to the robosuite env's own shaped reward.
+    A task subclass sets :attr:`task` (its :class:`~hytl_envs.tasks.TaskSpec`: propositions,
+    default formula, primitive settings) and :attr:`model_class` (its robosuite model, a
+    :class:`~hytl_envs.tasks.common.HyTLTaskModel`, built with the model's defaults and the
+    arguments below); labels, keypoints, the object observation and the shaped reward are the
+    model's.
 
     Episodes are MAPLE's: a budget of ``horizon`` low-level steps that success does not end.
     Once the formula has progressed to true it stays true (its tokens say so), ``r_phi =
@@ -208,12 +108,10 @@ class HyTLEnv(gymnasium.Env):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    #: The task's atomic propositions, in vocabulary order.
-    propositions: ClassVar[tuple[str, ...]] = ()
-    #: The task's default formula (infix).
-    default_ltl: ClassVar[str] = ""
-    #: Geometry, thresholds and budgets of the primitives for this task.
-    primitive_config: ClassVar[PrimitiveConfig] = PrimitiveConfig()
+    #: What the task is (see :mod:`hytl_envs.tasks`).
+    task: ClassVar[TaskSpec]
+    #: The task's robosuite model (a :class:`~hytl_envs.tasks.common.HyTLTaskModel` subclass).
+    model_class: ClassVar[type[Any]]
     #: Names of the primitives, in the order of the discrete action.
     primitive_names: ClassVar[tuple[str, ...]] = PRIMITIVE_NAMES
 
@@ -252,18 +150,13 @@ class HyTLEnv(gymnasium.Env):
         self.vocabulary = Vocabulary(self.propositions)
         self.formula = self._check_formula(self.default_ltl if ltl is None else ltl)
 
-        self._sim_env = self._make_sim(
+        # The model's defaults do the rest: reward scale 5, no cameras, hard_reset=False and a
+        # robosuite horizon never reached (the budget is counted here).
+        self._sim_env = self.model_class(
             robots=robot,
             controller_configs=controller_config(robot),
-            use_camera_obs=False,
-            has_renderer=False,
             has_offscreen_renderer=render_mode == "rgb_array",
-            reward_shaping=True,
-            reward_scale=5.0,
             control_freq=control_freq,
-            horizon=_ROBOSUITE_HORIZON,
-            ignore_done=True,
-            hard_reset=False,
             # Model-level randomness (e.g. Lift's cube size) is drawn when the model is built: a
             # fixed seed makes every instance the same model, so reset(seed=...) alone decides.
             seed=0 if seed is None else seed,
@@ -290,27 +183,38 @@ class HyTLEnv(gymnasium.Env):
         self._episode_steps = 0
         self._needs_reset = True
 
-    # ------------------------------------------------------------------ task hooks
+    # ------------------------------------------------------------------ the task
 
-    def _make_sim(self, **robosuite_kwargs: Any) -> Any:
-        """Build the task's robosuite env from the common settings (``hard_reset=False`` etc.)."""
-        raise NotImplementedError
+    @property
+    def propositions(self) -> tuple[str, ...]:
+        """The task's atomic propositions, in vocabulary order."""
+        return self.task.propositions
 
-    def _object_state(self) -> np.ndarray:
-        """The task's object observation (float64), read from the simulator."""
-        raise NotImplementedError
+    @property
+    def default_ltl(self) -> str:
+        """The task's default formula (infix)."""
+        return self.task.default_ltl
+
+    @property
+    def primitive_config(self) -> PrimitiveConfig:
+        """Geometry, thresholds and budgets of the primitives in this task."""
+        return self.task.primitive_config
+
+    @property
+    def discrete_entropy_factor(self) -> float | None:
+        """MAPLE's per-task factor of the discrete target entropy (``None``: the algorithm's default)."""
+        return self.task.discrete_entropy_factor
 
     def labels(self) -> set[str]:
         """The set of the task's propositions that hold in the current state."""
-        raise NotImplementedError
+        return self._sim_env.labels()
 
     def keypoints(self) -> dict[str, list[np.ndarray]]:
         """Affordance keypoints, ``{"reach": [...], "grasp": [...], "push": [...]}`` (world)."""
-        raise NotImplementedError
+        return as_keypoint_lists(self._sim_env.keypoints())
 
-    def _task_reward(self) -> float:
-        """The task's shaped reward in the current state (reward scale 5)."""
-        return float(self._sim_env.reward())
+    def _object_state(self) -> np.ndarray:
+        return np.asarray(self._sim_env.object_observation(), dtype=np.float64)
 
     # ------------------------------------------------------------------ public helpers
 
@@ -373,7 +277,7 @@ class HyTLEnv(gymnasium.Env):
             seed = self._pending_seed
         self._pending_seed = None
         if seed is not None:
-            self._reseed(seed)
+            self._sim_env.reseed(seed)
         self._sim_env.reset()
         self._progressed = self.formula
         self._episode_steps = 0
@@ -414,7 +318,7 @@ class HyTLEnv(gymnasium.Env):
         truncated = not terminated and self._episode_steps >= self.horizon
         self._needs_reset = terminated or truncated
 
-        r_env = self._task_reward()
+        r_env = float(self._sim_env.reward())  # the model's shaped reward (reward scale 5)
         r_aff = -self.affordance_penalty * (1.0 - affordance)
         r_phi = self.reward_phi if success else (-self.reward_phi if violated else 0.0)
         info = {
@@ -468,36 +372,8 @@ class HyTLEnv(gymnasium.Env):
         self.vocabulary.encode(formula, self.max_len)  # raises if longer than max_len
         return formula
 
-    def _reseed(self, seed: int) -> None:
-        """Reseed robosuite's own RNG and every placement sampler holding a reference to it."""
-        rng = np.random.default_rng(seed)
-        self._sim_env.rng = rng
-        stack = [self._sim_env.placement_initializer]
-        while stack:
-            sampler = stack.pop()
-            if sampler is None:
-                continue
-            sampler.rng = rng
-            stack.extend(getattr(sampler, "samplers", {}).values())
-
-    def _robot_state(self) -> np.ndarray:
-        """eef (grip site) pos, eef (hand body) quat xyzw, gripper qpos and qvel, as robosuite's."""
-        robot = self._sim_env.robots[0]
-        arm = robot.arms[0]
-        data = self._sim_env.sim.data._data
-        hand = self._sim_env.sim.model.body_name2id(robot.robot_model.eef_name[arm])
-        quat_wxyz = data.xquat[hand]
-        return np.concatenate(
-            [
-                data.site_xpos[robot.eef_site_id[arm]],
-                quat_wxyz[[1, 2, 3, 0]],
-                data.qpos[robot._ref_gripper_joint_pos_indexes[arm]],
-                data.qvel[robot._ref_gripper_joint_vel_indexes[arm]],
-            ]
-        )
-
     def _observation(self) -> dict[str, np.ndarray]:
-        state = np.concatenate([self._robot_state(), self._object_state()])
+        state = np.concatenate([self._sim_env.robot_observation(), self._object_state()])
         state = np.clip(state, -STATE_BOUND, STATE_BOUND).astype(np.float32)
         return {"state": state, "ltl": self.vocabulary.encode(self._progressed, self.max_len)}
 

@@ -1,17 +1,20 @@
-"""Gymnasium registration of the HyTL task ids (string entry points: no robosuite at import)."""
+"""Gymnasium registration of the HyTL task ids, read from the task declarations.
+
+Every entry comes from :data:`hytl_envs.tasks.TASKS`; entry points are strings, so registering
+imports no robosuite.
+"""
 
 from __future__ import annotations
 
 import gymnasium
 
+from hytl_envs.tasks import TASKS
+
 #: id -> entry point of every task in the suite.
-ENV_IDS: dict[str, str] = {
-    "HyTL-Lift-v0": "hytl_envs.tasks.lift:LiftEnv",
-    "HyTL-Stack-v0": "hytl_envs.tasks.stack:StackEnv",
-    "HyTL-NutAssembly-v0": "hytl_envs.tasks.nut_assembly:NutAssemblyEnv",
-    "HyTL-Cleanup-v0": "hytl_envs.tasks.cleanup:CleanupEnv",
-    "HyTL-PegInsertion-v0": "hytl_envs.tasks.peg_insertion:PegInsertionEnv",
-}
+ENV_IDS: dict[str, str] = {env_id: task.entry_point for env_id, task in TASKS.items()}
+
+#: Largest shaped task reward ``r_env`` of each task, used to normalise learning curves.
+MAX_TASK_REWARD: dict[str, float] = {env_id: task.max_task_reward for env_id, task in TASKS.items()}
 
 
 def register_envs() -> None:
@@ -19,13 +22,3 @@ def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point)
-
-
-#: Largest shaped task reward ``r_env`` of each task (tasks.md), used to normalise learning curves.
-MAX_TASK_REWARD: dict[str, float] = {
-    "HyTL-Lift-v0": 5.0,
-    "HyTL-Stack-v0": 7.5,
-    "HyTL-NutAssembly-v0": 5.0,
-    "HyTL-Cleanup-v0": 10.0,
-    "HyTL-PegInsertion-v0": 5.0,
-}

@@ -35,20 +35,22 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from hytl_envs.env import HyTLEnv
+from hytl_envs.env import EEF_POS, GRIPPER_QPOS, OBJECT_STATE, HyTLEnv
 from hytl_envs.ltl import FALSE, TRUE, Formula, progress
 from hytl_envs.primitives import nearest_symmetric_yaw, wrap_angle
+from hytl_envs.tasks import TASKS
 
 #: A hybrid action: (primitive index, 8 parameters).
 Action = tuple[int, np.ndarray]
 Policy = Callable[[dict[str, np.ndarray]], Action]
 
-#: Robot part of the state vector (see :class:`~hytl_envs.env.HyTLEnv`).
-EEF = slice(0, 3)
-GRIPPER_QPOS = slice(7, 9)
-OBJECT = 11  # the task's object observation starts here
 #: Table top height (every task).
 TABLE_Z = 0.80
+
+
+def object_slice(start: int, stop: int) -> slice:
+    """Values ``start:stop`` of the task's object state, as a slice of the whole state vector."""
+    return slice(OBJECT_STATE.start + start, OBJECT_STATE.start + stop)
 
 
 def wanted_propositions(formula: Formula, propositions: Iterable[str]) -> list[str]:
@@ -109,7 +111,7 @@ class ScriptedPolicy:
 
     def holding(self, state: np.ndarray, point: np.ndarray, distance: float = 0.03) -> bool:
         """The fingers are closed on something (not fully closed, not open) at ``point``."""
-        return 0.005 < finger_gap(state) < 0.07 and bool(np.linalg.norm(state[EEF] - point) < distance)
+        return 0.005 < finger_gap(state) < 0.07 and bool(np.linalg.norm(state[EEF_POS] - point) < distance)
 
     def grasp(self, target: np.ndarray, yaw: float, symmetry: float = np.pi) -> Action:
         return self.env.encode_action("grasp", target=target, yaw=yaw, symmetry=symmetry)
@@ -130,7 +132,7 @@ class ScriptedPolicy:
         if abs(turn) > self.TURN_TOLERANCE:
             return self.atomic(yaw=float(np.clip(turn, -0.5, 0.5)), gripper=-1.0)
         above = np.array([target[0], target[1], target[2] + self.APPROACH_HEIGHT])
-        offset = state[EEF] - above
+        offset = state[EEF_POS] - above
         if np.linalg.norm(offset[:2]) > 0.015 or offset[2] > 0.03:
             return self.reach(above)
         return self.grasp(target, yaw, symmetry)
@@ -150,7 +152,7 @@ class ScriptedPolicy:
 class LiftPolicy(ScriptedPolicy):
     """Lift: grasp the cube (yaw matched to its faces), then reach 10 cm above where it was."""
 
-    CUBE, CUBE_QUAT = slice(11, 14), slice(14, 18)
+    CUBE, CUBE_QUAT = object_slice(0, 3), object_slice(3, 7)
 
     def act(self, state: np.ndarray, wanted: list[str]) -> Action:
         cube = state[self.CUBE]
@@ -162,7 +164,7 @@ class LiftPolicy(ScriptedPolicy):
 class StackPolicy(ScriptedPolicy):
     """Stack: grasp cubeA, reach to just above cubeB, release it there."""
 
-    CUBE_A, CUBE_A_QUAT, CUBE_B = slice(11, 14), slice(14, 18), slice(18, 21)
+    CUBE_A, CUBE_A_QUAT, CUBE_B = object_slice(0, 3), object_slice(3, 7), object_slice(7, 10)
     #: Grip-site height over cubeB's centre when releasing: the half-sizes (0.025 + 0.02) + 1 cm.
     RELEASE_HEIGHT = 0.055
 
@@ -170,7 +172,7 @@ class StackPolicy(ScriptedPolicy):
         cube_a, cube_b = state[self.CUBE_A], state[self.CUBE_B]
         if "cube_stacked" in wanted and self.holding(state, cube_a):
             over_b = cube_b + np.array([0.0, 0.0, self.RELEASE_HEIGHT])
-            if np.linalg.norm(state[EEF] - over_b) < 0.02:
+            if np.linalg.norm(state[EEF_POS] - over_b) < 0.02:
                 return self.release()
             return self.reach(over_b)
         return self.grasp(cube_a, yaw_of_quat(state[self.CUBE_A_QUAT]), symmetry=np.pi / 2)
@@ -183,7 +185,7 @@ class NutAssemblyPolicy(ScriptedPolicy):
     corrections (measured on the nut's own position) before the release.
     """
 
-    NUT, NUT_QUAT = slice(11, 14), slice(14, 18)
+    NUT, NUT_QUAT = object_slice(0, 3), object_slice(3, 7)
     #: The handle's centre along the nut's local +x.
     HANDLE_OFFSET = 0.06
     #: Grasp height: just below the centre of the handle (2 cm thick) of a nut lying on the table.
@@ -203,7 +205,7 @@ class NutAssemblyPolicy(ScriptedPolicy):
             if np.linalg.norm(error[:2]) < self.RELEASE_TOLERANCE and abs(error[2]) < 0.015:
                 return self.release()
             if np.linalg.norm(error) > 0.04:
-                return self.reach(state[EEF] + error)
+                return self.reach(state[EEF_POS] + error)
             return self.atomic(delta=error)
         # Gripper yaw = the nut's yaw (measured to grasp the handle bar best; see the module doc).
         target = np.array([handle[0], handle[1], min(handle[2], self.GRASP_Z)])
@@ -218,7 +220,12 @@ class CleanupPolicy(ScriptedPolicy):
     that the spam is off the table while the jello slides).
     """
 
-    SPAM, JELLO, SPAM_QUAT, JELLO_QUAT = slice(11, 14), slice(14, 17), slice(17, 21), slice(21, 25)
+    SPAM, JELLO, SPAM_QUAT, JELLO_QUAT = (
+        object_slice(0, 3),
+        object_slice(3, 6),
+        object_slice(6, 10),
+        object_slice(10, 14),
+    )
     #: Gripper yaw relative to the spam's yaw that closes the fingers across its thin side.
     SPAM_GRASP_YAW = np.pi / 2
     PUSH_TARGET = np.array([-0.225, 0.15])
@@ -242,7 +249,7 @@ class CleanupPolicy(ScriptedPolicy):
     def pick_and_place(self, state: np.ndarray, spam: np.ndarray) -> Action:
         if self.holding(state, spam, distance=0.04):
             over_bin = self.env.keypoints()["reach"][0]
-            if np.linalg.norm(state[EEF][:2] - over_bin[:2]) < 0.03:
+            if np.linalg.norm(state[EEF_POS][:2] - over_bin[:2]) < 0.03:
                 return self.release()
             return self.reach(over_bin)
         # Gripper yaw = spam yaw + π/2: the fingers close across its 3.3 cm side.
@@ -273,8 +280,8 @@ class PegInsertionPolicy(ScriptedPolicy):
     """Peg Insertion: grasp the handle, reach in front of the hole, turn the peg into line with
     the hole's axis, then slide it in with atomic moves along -y, centring it on the way."""
 
-    PEG, PEG_QUAT, TO_HANDLE = slice(11, 14), slice(14, 18), slice(18, 21)
-    HOLE = slice(21, 24)
+    PEG, PEG_QUAT, TO_HANDLE = object_slice(0, 3), object_slice(3, 7), object_slice(7, 10)
+    HOLE = object_slice(10, 13)
     #: The hole's axis (world): the peg's axis must point along it.
     HOLE_AXIS_YAW = -np.pi / 2
     #: Where the peg's centre waits in front of the hole: t = 0.2 m before the hole's centre.
@@ -285,7 +292,7 @@ class PegInsertionPolicy(ScriptedPolicy):
     INSERT_STEP = 0.04
 
     def act(self, state: np.ndarray, wanted: list[str]) -> Action:
-        eef = state[EEF]
+        eef = state[EEF_POS]
         handle = eef + state[self.TO_HANDLE]
         if "peg_grasped" in wanted or not self.holding(state, handle):
             # Gripper yaw = peg yaw + π/2: the fingers close across the handle's 4 cm width
@@ -309,13 +316,9 @@ class PegInsertionPolicy(ScriptedPolicy):
         return self.atomic(delta=delta, yaw=float(np.clip(turn, -0.1, 0.1)))
 
 
-#: Script of every task, by the env class name (looked up along the class hierarchy).
+#: Script of every task that has one, by env id (each task names its own in its TaskSpec).
 POLICIES: dict[str, type[ScriptedPolicy]] = {
-    "LiftEnv": LiftPolicy,
-    "StackEnv": StackPolicy,
-    "NutAssemblyEnv": NutAssemblyPolicy,
-    "CleanupEnv": CleanupPolicy,
-    "PegInsertionEnv": PegInsertionPolicy,
+    env_id: globals()[task.scripted_policy] for env_id, task in TASKS.items() if task.scripted_policy
 }
 
 
@@ -323,14 +326,14 @@ def make_policy(env: gymnasium.Env) -> Policy:
     """The scripted policy of a HyTL task env (wrapped or not).
 
     Raises:
-        ValueError: for an env that is not one of the five HyTL tasks.
+        ValueError: for an env that is not a HyTL task with a scripted policy.
     """
-    for cls in type(env.unwrapped).__mro__:
-        if cls.__name__ in POLICIES:
-            return POLICIES[cls.__name__](env)
-    raise ValueError(
-        f"no scripted policy for {type(env.unwrapped).__name__}; scripted tasks: {sorted(POLICIES)}"
-    )
+    task = getattr(env.unwrapped, "task", None)
+    if task is None or task.env_id not in POLICIES:
+        raise ValueError(
+            f"no scripted policy for {type(env.unwrapped).__name__}; scripted tasks: {sorted(POLICIES)}"
+        )
+    return POLICIES[task.env_id](env)
 
 
 def run_episode(env: gymnasium.Env, seed: int, policy: Policy | None = None) -> dict[str, Any]:

@@ -1,8 +1,8 @@
-"""A compiled low-level control step with exactly the physics of robosuite's ``env.step`` (issue 7).
+"""A compiled low-level control step with exactly the physics of robosuite's ``env.step``.
 
 robosuite 1.5.2 runs its OSC controller, property look-ups and observable updates in Python at
 every MuJoCo substep (50 per control step at 10 Hz); MuJoCo itself is ~15 % of the time
-(``shared/spec/performance.md``). :class:`FastController` runs the substeps of a control step in
+(``docs/performance.md``). :class:`FastController` runs the substeps of a control step in
 one numba-compiled function (:func:`hytl_envs.simulation.kernels.osc_control_step`) that calls
 MuJoCo directly, with the same maths as robosuite's, bit for bit, and keeps the Python per
 control step to what robosuite computes once per control step (the goals, the gripper command).
@@ -123,17 +123,16 @@ class FastController:
             fast.step(action)
         observations = fast.observations()  # refresh, then env._get_observations()
 
-    Mixing is safe: :meth:`step` with ``fast=False`` refreshes the observables and calls
-    ``env.step``. Call :meth:`refresh_observations` before calling ``env.step`` yourself after
-    fast steps. ``env.reset()`` (hard or not) needs nothing: the next call notices it.
+    Mixing with robosuite's own ``env.step`` is safe: call :meth:`refresh_observations` before
+    it, after fast steps (:class:`~hytl_envs.simulation.arm.RobosuiteArm` does). ``env.reset()``
+    (hard or not) needs nothing: the next call notices it.
 
     Args:
         env: a built robosuite env (``robosuite.make(...)`` or a task class), with
             ``macros.ENABLE_NUMBA`` on (robosuite's default).
-        fast: ``False`` makes :meth:`step` call ``env.step`` itself.
     """
 
-    def __init__(self, env: Any, fast: bool = True) -> None:
+    def __init__(self, env: Any) -> None:
         from robosuite.utils.control_utils import opspace_matrices
         from scipy.spatial.transform import Rotation
 
@@ -142,7 +141,6 @@ class FastController:
         from hytl_envs.simulation import kernels
 
         self.env = env
-        self.fast = fast
         self._kernel = kernels.osc_control_step
         self._rotation = Rotation
         self._functions = c_functions()
@@ -289,11 +287,6 @@ class FastController:
             ValueError: wrong action size, or the episode is done (as robosuite).
         """
         env = self.env
-        if not self.fast:
-            self.refresh_observations()
-            env.step(action)
-            self._synced_timestep = env.timestep
-            return
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (self._action_dim,):
             raise ValueError(f"expected an action of shape ({self._action_dim},), got {action.shape}")
