@@ -40,6 +40,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from hytl_sb3.hybrid_sac import HybridSAC
+from hytl_sb3.hybrid_sac.env_facts import EnvFacts, env_facts
 
 #: Weight of the waypoint guidance term per task id, from HyTL's released code; other tasks
 #: get :data:`DEFAULT_WAYPOINT_SHAPING_WEIGHT`.
@@ -49,9 +50,6 @@ WAYPOINT_SHAPING_WEIGHTS: dict[str, float] = {
     "HyTL-Cleanup-v0": 10.0,
 }
 DEFAULT_WAYPOINT_SHAPING_WEIGHT = 2.0
-
-#: Arity of each LTL operator name (``hytl_envs.ltl``'s ``Formula.to_tuple`` names).
-OPERATOR_ARITY = {"not": 1, "next": 1, "eventually": 1, "always": 1, "and": 2, "or": 2, "until": 2}
 
 
 @dataclass(frozen=True)
@@ -66,7 +64,8 @@ class MethodPreset:
         (the policy does not see the formula)
     :param use_waypoints: plan waypoints with the GRU planner and append the current one
     :param transformer_kwargs: :class:`hytl_sb3.task_representation.LTLTransformer` arguments
-    :param ltl2action_kwargs: :class:`hytl_sb3.ltl2action.LTL2ActionGNN` arguments
+    :param ltl2action_kwargs: :class:`hytl_sb3.task_representation.LTL2ActionGNN` arguments
+        (the token arities come from the env's vocabulary)
     :param n_waypoints: waypoints per episode (6; 4 for Peg Insertion)
     :param way_dist: distance (m) at which guidance moves to the next waypoint (0.1)
     :param planner_hidden_dim: GRU hidden width (64)
@@ -207,38 +206,6 @@ def waypoint_shaping_weight(config: MethodPreset, env_id: str | None) -> float:
     return WAYPOINT_SHAPING_WEIGHTS.get(env_id or "", DEFAULT_WAYPOINT_SHAPING_WEIGHT)
 
 
-def env_attr(env: gymnasium.Env | VecEnv, name: str, default: Any = None) -> Any:
-    """An attribute of a (vectorised, wrapped) env, ``default`` where it has none.
-
-    A VecEnv is asked with ``has_attr`` first: ``get_attr`` of a missing attribute kills a
-    ``SubprocVecEnv`` worker.
-    """
-    if isinstance(env, VecEnv):
-        return env.get_attr(name, indices=[0])[0] if env.has_attr(name) else default
-    try:
-        return env.get_wrapper_attr(name)
-    except AttributeError:
-        return default
-
-
-def token_arities(vocabulary: Any) -> list[int]:
-    """Arity of every token id of a vocabulary (0 for pad, propositions and constants).
-
-    Uses ``vocabulary.arities`` (:class:`hytl_envs.ltl.Vocabulary`) or ``vocabulary.arity(token_id)``, else the token names
-    (``vocabulary.tokens`` / ``vocabulary.token_names``) and :data:`OPERATOR_ARITY`.
-    """
-    size = len(vocabulary)
-    if hasattr(vocabulary, "arities"):  # hytl_envs.ltl.Vocabulary
-        return [int(arity) for arity in vocabulary.arities]
-    if hasattr(vocabulary, "arity"):
-        return [int(vocabulary.arity(token_id)) for token_id in range(size)]
-    for attribute in ("tokens", "token_names", "id_to_token"):
-        names = getattr(vocabulary, attribute, None)
-        if names is not None:
-            return [OPERATOR_ARITY.get(str(names[token_id]).lower(), 0) for token_id in range(size)]
-    raise ValueError("cannot tell the token arities of this vocabulary (need .arity(id) or .tokens)")
-
-
 def flatten_env(env: gymnasium.Env, primitives: Sequence[str] | None) -> gymnasium.Env:
     """Wrap a Tuple-action HyTL env in ``FlattenHybridAction`` (restricted to ``primitives`` if it can)."""
     from hytl_envs.wrappers import FlattenHybridAction
@@ -249,12 +216,6 @@ def flatten_env(env: gymnasium.Env, primitives: Sequence[str] | None) -> gymnasi
         return FlattenHybridAction(env, primitives=tuple(primitives))
     except TypeError:  # a wrapper without restriction: HybridSAC masks the others
         return FlattenHybridAction(env)
-
-
-def _env_id(env: gymnasium.Env | VecEnv) -> str | None:
-    """The registered id of a (vectorised) env, ``None`` if it was not made by ``gymnasium.make``."""
-    spec = env_attr(env, "spec") if isinstance(env, VecEnv) else env.unwrapped.spec
-    return None if spec is None else spec.id
 
 
 def make_model(
@@ -278,18 +239,16 @@ def make_model(
     if not isinstance(env, VecEnv) and isinstance(env.action_space, spaces.Tuple):
         env = flatten_env(env, config.primitives)
 
+    facts = env_facts(env)
     # A task's own discrete entropy factor (MAPLE: 0.375 for Peg Insertion) replaces the default
     # second-phase scale unless the scales were set explicitly.
-    factor = env_attr(env, "discrete_entropy_factor")
+    factor = facts.discrete_entropy_factor
     default_scales = MethodPreset.__dataclass_fields__["discrete_entropy_scales"].default
     if factor is not None and config.discrete_entropy_scales == default_scales:
-        config = dataclasses.replace(config, discrete_entropy_scales=(default_scales[0], float(factor)))
+        config = dataclasses.replace(config, discrete_entropy_scales=(default_scales[0], factor))
 
-    names = env_attr(env, "primitive_names")
-    if names is None:
-        raise ValueError("the env has no primitive_names: make_model needs a HyTL env (hytl_envs)")
-    names = tuple(names)
-    num_primitives = len(names)
+    names = facts.primitive_names
+    num_primitives = facts.num_primitives
     allowed = None
     if config.primitives is not None:
         missing = [p for p in config.primitives if p not in names]
@@ -302,10 +261,9 @@ def make_model(
     if config.ltl_encoder == "transformer":
         extractor_kwargs["ltl_encoder_kwargs"] = dict(config.transformer_kwargs)
     elif config.ltl_encoder == "ltl2action":
-        vocabulary = env_attr(env, "vocabulary")
         extractor_kwargs["ltl_encoder_kwargs"] = {
             **config.ltl2action_kwargs,
-            "token_arity": token_arities(vocabulary),
+            "token_arity": facts.token_arities,
         }
     policy_kwargs = {
         "net_arch": list(config.net_arch),
@@ -334,7 +292,7 @@ def make_model(
         entropy_switch_steps=config.entropy_switch_steps,
         use_waypoints=config.use_waypoints,
         way_dist=config.way_dist,
-        waypoint_shaping_weight=waypoint_shaping_weight(config, _env_id(env)),
+        waypoint_shaping_weight=waypoint_shaping_weight(config, facts.env_id),
         low_level_steps_per_gradient_step=config.low_level_steps_per_gradient_step,
         policy_kwargs=policy_kwargs,
         seed=config.seed,
@@ -345,14 +303,14 @@ def make_model(
 
 
 __all__ = [
-    "OPERATOR_ARITY",
     "PRESETS",
     "PROFILES",
     "WAYPOINT_SHAPING_WEIGHTS",
+    "EnvFacts",
     "MethodPreset",
-    "env_attr",
+    "env_facts",
+    "flatten_env",
     "get_preset",
     "make_model",
-    "token_arities",
     "waypoint_shaping_weight",
 ]

@@ -9,7 +9,7 @@ is current: guidance moves on when the end effector comes within ``way_dist``.
 
 The planner is trained by the paper's REINFORCE loss ``J_w = E[−log π_w(w) · (R̃ − b)]`` on
 each finished episode's cumulative TL-PAMDP reward ``R̃`` with a mean-return baseline ``b``
-(see :meth:`hytl_sb3.HybridSAC.train`).
+(see :meth:`hytl_sb3.hybrid_sac.waypoint_rollout.WaypointRollout.train_planner`).
 """
 
 from __future__ import annotations

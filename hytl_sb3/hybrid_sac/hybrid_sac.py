@@ -14,29 +14,17 @@ from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
+from hytl_envs.env import EEF_POS
+from hytl_sb3.hybrid_sac.env_facts import env_facts
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
+from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, end_effector_positions, with_waypoint
+from hytl_sb3.task_representation import WAYPOINT_KEY
 from hytl_sb3.waypoint_planning import WaypointGuidance
 
 SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
-
-#: Observation key of the current waypoint, added by HybridSAC when waypoints are used.
-WAYPOINT_KEY = "waypoint"
-
-
-def infer_num_primitives(env: VecEnv) -> int:
-    """Number of primitive scores ``K`` at the start of a flattened hybrid action.
-
-    Asks the env (through its wrappers) for ``primitive_names``, with ``has_attr`` first: a
-    missing attribute would kill a ``SubprocVecEnv`` worker.
-    """
-    if env.has_attr("primitive_names"):
-        return len(env.get_attr("primitive_names", indices=[0])[0])
-    raise ValueError(
-        "cannot infer the number of primitives from the env (no primitive_names): pass num_primitives"
-    )
 
 
 class HybridSAC(SAC):
@@ -64,9 +52,11 @@ class HybridSAC(SAC):
 
     With waypoints, the observation the policy and critic see gets a ``"waypoint"`` key: HybridSAC
     samples each env's sequence at episode start, tracks the current waypoint, and stores it with
-    every transition (observation and next observation). :meth:`predict` does the same from the
-    ``state``/``episode_start`` arguments, as a recurrent policy does, so ``evaluate_policy`` works
-    unchanged; without ``state`` every call plans afresh from the given observation.
+    every transition (observation and next observation); that bookkeeping is
+    :class:`~hytl_sb3.hybrid_sac.waypoint_rollout.WaypointRollout`'s. :meth:`predict` does the
+    same from the ``state``/``episode_start`` arguments, as a recurrent policy does, so
+    ``evaluate_policy`` works unchanged; without ``state`` every call plans afresh from the
+    given observation (:meth:`waypoint_observation`).
 
     :param policy: the policy model (``"MultiInputPolicy"``)
     :param env: the environment (Dict observation, flattened hybrid ``Box`` action)
@@ -86,7 +76,7 @@ class HybridSAC(SAC):
     :param ent_coef: ``"auto"`` or ``"auto_<init>"``: both temperatures are learned from ``init``
     :param target_update_interval: target critic update every this many gradient steps
     :param target_entropy: unused, kept for SAC's signature (see the entropy arguments below)
-    :param num_primitives: ``K``; inferred from the env's ``num_primitives``/``primitive_names``
+    :param num_primitives: ``K``; inferred from the env's ``primitive_names`` (:func:`env_facts`)
     :param allowed_primitives: primitive indices the policy may choose (``None``: all)
     :param discrete_entropy_scales: ``(start, end)`` factors of ``ln K_allowed`` in ``H̄_k``
     :param continuous_entropy_targets: ``(start, end)`` of ``H̄_p``; ``None`` = ``(0, −P)``
@@ -94,7 +84,8 @@ class HybridSAC(SAC):
     :param use_waypoints: plan waypoints and append the current one to the observation
     :param way_dist: distance (m) at which guidance moves on to the next waypoint
     :param eef_key: observation key holding the end-effector position
-    :param eef_slice: ``(start, stop)`` of the end-effector position in that key
+    :param eef_slice: ``(start, stop)`` of the end-effector position in that key; ``None``: the
+        HyTL envs' layout, :data:`hytl_envs.env.EEF_POS`
     :param waypoint_shaping_weight: weight of HyTL's released-code shaping ``ctrl_r`` added to the
         stored reward (1 within ``way_dist``, else the decrease in distance); 0 = off (paper)
     :param planner_baseline_window: finished episodes averaged for the REINFORCE baseline
@@ -146,7 +137,7 @@ class HybridSAC(SAC):
         use_waypoints: bool = False,
         way_dist: float = 0.1,
         eef_key: str = "state",
-        eef_slice: tuple[int, int] = (0, 3),
+        eef_slice: tuple[int, int] | None = None,
         waypoint_shaping_weight: float = 0.0,
         planner_baseline_window: int = 100,
         low_level_steps_per_gradient_step: float | None = None,
@@ -189,7 +180,7 @@ class HybridSAC(SAC):
         if self.env is not None and not isinstance(self.observation_space, spaces.Dict):
             raise TypeError(f"HybridSAC needs a Dict observation space, got {self.observation_space}")
         if num_primitives is None and self.env is not None:
-            num_primitives = infer_num_primitives(self.env)
+            num_primitives = env_facts(self.env).num_primitives
         self.num_primitives = num_primitives
         self.allowed_primitives = allowed_primitives
         self.discrete_entropy_scales = tuple(discrete_entropy_scales)
@@ -198,7 +189,7 @@ class HybridSAC(SAC):
         self.use_waypoints = use_waypoints
         self.way_dist = way_dist
         self.eef_key = eef_key
-        self.eef_slice = tuple(eef_slice)
+        self.eef_slice = (EEF_POS.start, EEF_POS.stop) if eef_slice is None else tuple(eef_slice)
         self.waypoint_shaping_weight = waypoint_shaping_weight
         self.planner_baseline_window = planner_baseline_window
         if low_level_steps_per_gradient_step is not None and not low_level_steps_per_gradient_step > 0:
@@ -271,15 +262,18 @@ class HybridSAC(SAC):
         self.ent_coef_optimizer = th.optim.Adam(
             [self.log_ent_coef_discrete, self.log_ent_coef_continuous], lr=self.lr_schedule(1)
         )
-        self._waypoint_guidance: WaypointGuidance | None = None
-        self._plan_records: list[dict[str, Any]] = []
-        self._finished_plans: list[dict[str, Any]] = []
-        self._planner_returns: collections.deque[float] = collections.deque(
-            maxlen=self.planner_baseline_window
-        )
-        self.last_waypoints: np.ndarray | None = None
-        self._episode_r_way: np.ndarray = np.zeros(self.n_envs)
-        self._r_way_buffer: collections.deque[float] = collections.deque(maxlen=self._stats_window_size)
+        self._waypoint_rollout: WaypointRollout | None = None
+        if self.use_waypoints:
+            self._waypoint_rollout = WaypointRollout(
+                self.n_envs,
+                list(self.observation_space.spaces),
+                self.eef_key,
+                self.eef_slice,
+                self.way_dist,
+                self.waypoint_shaping_weight,
+                self.planner_baseline_window,
+                self._stats_window_size,
+            )
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -299,9 +293,13 @@ class HybridSAC(SAC):
         return discrete, float(continuous[phase])
 
     # ------------------------------------------------------------------ waypoints
+    @property
+    def last_waypoints(self) -> np.ndarray | None:
+        """``(n_envs, n_waypoints, 3)`` plans of the training envs (``None`` before learning)."""
+        return None if self._waypoint_rollout is None else self._waypoint_rollout.last_waypoints
+
     def _eef(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        start, stop = self.eef_slice
-        return np.asarray(observation[self.eef_key], dtype=np.float32)[:, start:stop]
+        return end_effector_positions(observation, self.eef_key, self.eef_slice)
 
     def plan_waypoints(
         self, observation: dict[str, np.ndarray], deterministic: bool = False
@@ -320,33 +318,8 @@ class HybridSAC(SAC):
             waypoints, log_prob = self.policy.planner.sample(context, start, deterministic=deterministic)
         return waypoints.cpu().numpy(), log_prob.cpu().numpy()
 
-    def _with_waypoint(
-        self, observation: dict[str, np.ndarray], waypoint: np.ndarray
-    ) -> dict[str, np.ndarray]:
-        return {**observation, WAYPOINT_KEY: waypoint.astype(np.float32)}
-
-    def _start_rollout_plans(self) -> None:
-        """Plan every training env from its current observation (start of learning)."""
-        assert self._last_obs is not None and isinstance(self._last_obs, dict)
-        plans, _ = self.plan_waypoints(self._last_obs)
-        self._waypoint_guidance = WaypointGuidance(plans, self.way_dist)
-        self._waypoint_guidance.advance(self._eef(self._last_obs))
-        self._plan_records = [
-            self._plan_record(self._last_obs, env_index, plans[env_index]) for env_index in range(len(plans))
-        ]
-        self.last_waypoints = plans
-
-    def _plan_record(
-        self, observation: dict[str, np.ndarray], env_index: int, plan: np.ndarray
-    ) -> dict[str, Any]:
-        return {
-            "observation": {
-                key: np.array(observation[key][env_index]) for key in self.observation_space.spaces
-            },
-            "start": self._eef(observation)[env_index].copy(),
-            "waypoints": plan.copy(),
-            "return": 0.0,
-        }
+    def _plan(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        return self.plan_waypoints(observation)[0]
 
     def _setup_learn(
         self,
@@ -360,9 +333,48 @@ class HybridSAC(SAC):
         result = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
-        if self.use_waypoints and (self._last_obs is not last_obs or self._waypoint_guidance is None):
-            self._start_rollout_plans()
+        rollout = self._waypoint_rollout
+        if rollout is not None and (self._last_obs is not last_obs or not rollout.started):
+            # New episodes (start of learning or reset envs): plan every training env.
+            assert isinstance(self._last_obs, dict)
+            rollout.start(self._last_obs, self._plan(self._last_obs))
         return result
+
+    def waypoint_observation(
+        self,
+        observation: dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[dict[str, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """The observation the policy sees: the env's, vectorised, with each env's current waypoint.
+
+        :param observation: the env's observation (single or vectorised)
+        :param state: ``(waypoints, index)`` returned by the previous call, or ``None`` (plan afresh)
+        :param episode_start: which envs start an episode (they get a new plan)
+        :param deterministic: use the planner's means instead of sampling
+        :return: the vectorised observation with :data:`WAYPOINT_KEY` and the next ``state``
+        """
+        single = np.asarray(observation[self.eef_key]).shape == self.observation_space[self.eef_key].shape
+        batch = {
+            key: np.asarray(value)[None] if single else np.asarray(value)
+            for key, value in observation.items()
+        }
+        n_envs = len(batch[self.eef_key])
+        if state is None:
+            guidance = WaypointGuidance(self.plan_waypoints(batch, deterministic)[0], self.way_dist)
+        else:
+            guidance = WaypointGuidance(state[0], self.way_dist)
+            guidance.index = np.array(state[1], dtype=np.int64)
+            starting = (
+                np.ones(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
+            )
+            if starting.any():
+                new_plans = self.plan_waypoints(batch, deterministic)[0]
+                for env_index in np.flatnonzero(starting):
+                    guidance.restart(env_index, new_plans[env_index])
+        guidance.advance(self._eef(batch))
+        return with_waypoint(batch, guidance.current()), (guidance.plans, guidance.index.copy())
 
     def predict(
         self,
@@ -383,28 +395,11 @@ class HybridSAC(SAC):
             return self.policy.predict(observation, state, episode_start, deterministic)
         assert isinstance(observation, dict)
         single = np.asarray(observation[self.eef_key]).shape == self.observation_space[self.eef_key].shape
-        batch = {
-            key: np.asarray(value)[None] if single else np.asarray(value)
-            for key, value in observation.items()
-        }
-        n_envs = len(batch[self.eef_key])
-        if state is None:
-            guidance = WaypointGuidance(self.plan_waypoints(batch, deterministic)[0], self.way_dist)
-        else:
-            guidance = WaypointGuidance(state[0], self.way_dist)
-            guidance.index = np.array(state[1], dtype=np.int64)
-            starting = (
-                np.ones(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
-            )
-            if starting.any():
-                new_plans = self.plan_waypoints(batch, deterministic)[0]
-                for env_index in np.flatnonzero(starting):
-                    guidance.restart(env_index, new_plans[env_index])
-        guidance.advance(self._eef(batch))
-        actions, _ = self.policy.predict(
-            self._with_waypoint(batch, guidance.current()), deterministic=deterministic
+        policy_observation, next_state = self.waypoint_observation(
+            observation, state, episode_start, deterministic
         )
-        return (actions[0] if single else actions), (guidance.plans, guidance.index.copy())
+        actions, _ = self.policy.predict(policy_observation, deterministic=deterministic)
+        return (actions[0] if single else actions), next_state
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
@@ -419,9 +414,8 @@ class HybridSAC(SAC):
         else:
             observation = self._last_obs
             assert isinstance(observation, dict)
-            if self.use_waypoints:
-                assert self._waypoint_guidance is not None
-                observation = self._with_waypoint(observation, self._waypoint_guidance.current())
+            if self._waypoint_rollout is not None:
+                observation = with_waypoint(observation, self._waypoint_rollout.current())
             action, _ = self.policy.predict(observation, deterministic=False)
         if action_noise is not None:
             action = np.clip(action + action_noise(), -1, 1)
@@ -438,91 +432,37 @@ class HybridSAC(SAC):
     ) -> None:
         if self.low_level_steps_per_gradient_step is not None and self.num_timesteps > self.learning_starts:
             self._low_level_steps_to_train += sum(int(info.get("low_level_steps", 1)) for info in infos)
-        if not self.use_waypoints:
+        rollout = self._waypoint_rollout
+        if rollout is None:
             super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
             return
         assert isinstance(new_obs, dict) and isinstance(self._last_obs, dict)
-        assert self._waypoint_guidance is not None
         if self._vec_normalize_env is not None:
             raise NotImplementedError("HybridSAC with waypoints does not support VecNormalize")
-        guidance = self._waypoint_guidance
-        waypoint = guidance.current()
         next_obs = deepcopy(new_obs)
         for env_index, done in enumerate(dones):
             if done and infos[env_index].get("terminal_observation") is not None:
                 for key in next_obs:
                     next_obs[key][env_index] = infos[env_index]["terminal_observation"][key]
-        eef_before, eef_after = self._eef(self._last_obs), self._eef(next_obs)
-        r_way = np.zeros(len(dones), dtype=np.float32)
-        if self.waypoint_shaping_weight:
-            # The guidance term of HyTL's released code: 1 within way_dist of the current
-            # waypoint (guidance then moves on), else the decrease in distance to it.
-            distance_before = np.linalg.norm(eef_before - waypoint, axis=1)
-            distance_after = np.linalg.norm(eef_after - waypoint, axis=1)
-            ctrl_r = np.where(distance_after < self.way_dist, 1.0, distance_before - distance_after)
-            r_way = (self.waypoint_shaping_weight * ctrl_r).astype(np.float32)
-        stored_reward = np.array(reward, dtype=np.float32) + r_way
-        self._episode_r_way = self._episode_r_way + r_way
-        for env_index in np.flatnonzero(dones):
-            self._r_way_buffer.append(float(self._episode_r_way[env_index]))
-            self._episode_r_way[env_index] = 0.0
-        guidance.advance(eef_after)  # waypoint of next_obs (also of terminal observations)
+        waypoint, next_waypoint, stored_reward = rollout.transition(
+            self._last_obs, next_obs, new_obs, reward, dones, self._plan
+        )
         replay_buffer.add(
-            self._with_waypoint(self._last_obs, waypoint),  # type: ignore[arg-type]
-            self._with_waypoint(next_obs, guidance.current()),  # type: ignore[arg-type]
+            with_waypoint(self._last_obs, waypoint),  # type: ignore[arg-type]
+            with_waypoint(next_obs, next_waypoint),  # type: ignore[arg-type]
             buffer_action,
             stored_reward,
             dones,
             infos,
         )
-        for env_index, record in enumerate(self._plan_records):
-            record["return"] += float(stored_reward[env_index])  # R̃: the reward the SAC learner sees
-        if dones.any():
-            new_plans, _ = self.plan_waypoints(new_obs)
-            for env_index in np.flatnonzero(dones):
-                self._plan_records[env_index]["reached"] = int(guidance.index[env_index])
-                self._finished_plans.append(self._plan_records[env_index])
-                guidance.restart(env_index, new_plans[env_index])
-                self._plan_records[env_index] = self._plan_record(new_obs, env_index, new_plans[env_index])
-            guidance.advance(self._eef(new_obs))
-            self.last_waypoints = guidance.plans.copy()
         self._last_obs = new_obs
 
     # ------------------------------------------------------------------ training
-    def _train_planner(self) -> float | None:
-        """One REINFORCE step on the episodes finished since the last one; returns the loss."""
-        planner, optimizer = self.policy.planner, self.policy.planner_optimizer
-        if planner is None or optimizer is None or not self._finished_plans:
-            return None
-        episodes, self._finished_plans = self._finished_plans, []
-        returns = np.array([episode["return"] for episode in episodes], dtype=np.float32)
-        self.logger.record(
-            "rollout/waypoint_index_at_end", float(np.mean([e.get("reached", 0) for e in episodes]))
-        )
-        # The baseline is the mean return of earlier episodes: including the episodes being
-        # trained on would shrink every advantage by (1 - 1/n) and zero the first one.
-        baseline = float(np.mean(self._planner_returns)) if self._planner_returns else 0.0
-        self._planner_returns.extend(returns.tolist())
-        advantages = th.as_tensor(returns - baseline, device=self.device)
-        observation = {
-            key: np.stack([episode["observation"][key] for episode in episodes])
-            for key in self.observation_space.spaces
-        }
-        obs_tensor, _ = self.policy.obs_to_tensor(observation)
-        context = self.policy.planner_context(obs_tensor)
-        start = th.as_tensor(np.stack([episode["start"] for episode in episodes]), device=self.device)
-        waypoints = th.as_tensor(np.stack([episode["waypoints"] for episode in episodes]), device=self.device)
-        loss = -(planner.log_prob(context, start, waypoints) * advantages).mean()
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        return float(loss.item())
-
     def dump_logs(self) -> None:
         # The waypoint guidance term, summed per episode, beside SB3's ep_rew_mean (which holds
         # the env's TL-PAMDP reward alone).
-        if self._r_way_buffer:
-            self.logger.record("rollout/r_way", float(np.mean(self._r_way_buffer)))
+        if self._waypoint_rollout is not None:
+            self._waypoint_rollout.record_statistics(self.logger)
         super().dump_logs()
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
@@ -603,14 +543,10 @@ class HybridSAC(SAC):
             self.ent_coef_optimizer.step()
 
             if gradient_step % self.target_update_interval == 0:
-                with th.no_grad():
-                    for param, target_param in zip(
-                        self.critic.parameters(), self.critic_target.parameters(), strict=True
-                    ):
-                        target_param.mul_(1 - self.tau).add_(param, alpha=self.tau)
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
 
             # Kept on the device and read once after the loop: a per-step .item() would wait for
-            # the device at every gradient step (issue 7).
+            # the device at every gradient step.
             logs["critic_loss"].append(critic_loss.detach())
             logs["actor_loss"].append(actor_loss.detach())
             logs["ent_coef_discrete"].append(ent_coef_discrete.reshape(()))
@@ -622,7 +558,8 @@ class HybridSAC(SAC):
             logs["q_value"].append(current_q.detach().mean())
 
         self._n_updates += gradient_steps
-        planner_loss = self._train_planner()
+        rollout = self._waypoint_rollout
+        planner_loss = None if rollout is None else rollout.train_planner(self.policy, self.logger)
         target_discrete, target_continuous = self.target_entropies()
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if logs:
@@ -632,8 +569,9 @@ class HybridSAC(SAC):
         self.logger.record("train/target_entropy_discrete", target_discrete)
         self.logger.record("train/target_entropy_continuous", target_continuous)
         if planner_loss is not None:
+            assert rollout is not None
             self.logger.record("train/planner_loss", planner_loss)
-            self.logger.record("train/planner_return_baseline", float(np.mean(self._planner_returns)))
+            self.logger.record("train/planner_return_baseline", rollout.return_baseline)
 
     def learn(
         self: SelfHybridSAC,
@@ -655,14 +593,8 @@ class HybridSAC(SAC):
 
     # ------------------------------------------------------------------ save / load
     def _excluded_save_params(self) -> list[str]:
-        return [
-            *super()._excluded_save_params(),
-            "_waypoint_guidance",
-            "_plan_records",
-            "_finished_plans",
-            "_episode_r_way",
-            "_r_way_buffer",
-        ]
+        # The rollout state is rebuilt by _setup_model, so a loaded model plans afresh.
+        return [*super()._excluded_save_params(), "_waypoint_rollout"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "policy.optimizer", "ent_coef_optimizer"]
@@ -671,4 +603,4 @@ class HybridSAC(SAC):
         return state_dicts, ["log_ent_coef_discrete", "log_ent_coef_continuous"]
 
 
-__all__ = ["HybridSAC", "HybridSACPolicy", "MultiInputPolicy", "infer_num_primitives"]
+__all__ = ["WAYPOINT_KEY", "HybridSAC", "HybridSACPolicy", "MultiInputPolicy"]

@@ -5,7 +5,7 @@ entries are primitive scores (the env executes their argmax) and whose last ``P`
 primitive's parameters. The policy writes ``+1`` at the chosen primitive and ``-1`` elsewhere; the
 critic reads any stored vector as the one-hot of the executed primitive plus the parameters.
 
-Design choices (issue 5):
+Design choices:
 
 * **One conditioned parameter network** with one output head per primitive: a shared MLP trunk
   over the features, and a last layer with ``K × 2P`` outputs (mean and log-std of each
@@ -36,7 +36,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from hytl_sb3.task_representation import HybridFeaturesExtractor
+from hytl_sb3.task_representation import WAYPOINT_KEY, HybridFeaturesExtractor
 from hytl_sb3.waypoint_planning import WaypointPlanner
 
 # Same caps as SB3's SAC actor.
@@ -79,13 +79,20 @@ class HybridActor(nn.Module):
         self.register_buffer("allowed_mask", mask)
         self.parameter_dist = SquashedDiagGaussianDistribution(parameter_dim)
 
+    def primitive_logits(self, features: th.Tensor) -> th.Tensor:
+        """``(B, K)`` logits of ``π_k``, −inf at forbidden primitives (their argmax is the mode)."""
+        return self._masked_logits(self.trunk(features))
+
+    def _masked_logits(self, latent: th.Tensor) -> th.Tensor:
+        return self.primitive_head(latent).masked_fill(~self.allowed_mask, float("-inf"))
+
     def heads(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """``log π_k`` ``(B, K)`` and the mean and log-std ``(B, K, P)`` of every primitive's parameters.
 
         ``log π_k`` is 0 (not −inf) at forbidden primitives, whose probability is 0.
         """
         latent = self.trunk(features)
-        logits = self.primitive_head(latent).masked_fill(~self.allowed_mask, float("-inf"))
+        logits = self._masked_logits(latent)
         log_pi_k = th.log_softmax(logits, dim=-1).masked_fill(~self.allowed_mask, 0.0)
         out = self.parameter_head(latent).view(-1, self.num_primitives, 2, self.parameter_dim)
         return log_pi_k, out[:, :, 0], th.clamp(out[:, :, 1], LOG_STD_MIN, LOG_STD_MAX)
@@ -197,7 +204,7 @@ class HybridCritic(nn.Module):
 class HybridSACPolicy(BasePolicy):
     """Policy of :class:`hytl_sb3.HybridSAC`: features extractor, hybrid actor, critic and planner.
 
-    :param observation_space: Dict space (``"state"``, ``"ltl"``, and ``"waypoint"`` when the
+    :param observation_space: Dict space (``"state"``, ``"ltl"``, and :data:`WAYPOINT_KEY` when the
         method plans waypoints; HybridSAC adds that key)
     :param action_space: ``Box(-1, 1, (K + P,))`` of ``FlattenHybridAction``
     :param lr_schedule: learning-rate schedule
@@ -212,7 +219,7 @@ class HybridSACPolicy(BasePolicy):
     :param optimizer_kwargs: its keyword arguments, learning rate excluded
     :param n_critics: number of Q-networks
     :param planner_kwargs: keyword arguments of :class:`WaypointPlanner` (``n_waypoints``,
-        ``hidden_dim``, ``initial_std``); used when the space has a ``"waypoint"`` key
+        ``hidden_dim``, ``initial_std``); used when the space has a :data:`WAYPOINT_KEY` key
     :param planner_learning_rate: learning rate of the planner's optimizer
     """
 
@@ -289,7 +296,7 @@ class HybridSACPolicy(BasePolicy):
         self.optimizer = self.optimizer_class(network_params, lr=lr_schedule(1), **self.optimizer_kwargs)
         self.planner: WaypointPlanner | None = None
         self.planner_optimizer: th.optim.Optimizer | None = None
-        if "waypoint" in self.observation_space.spaces:
+        if WAYPOINT_KEY in self.observation_space.spaces:
             self.planner = WaypointPlanner(self.planner_context_dim(), **self.planner_kwargs)
             self.planner_optimizer = self.optimizer_class(
                 self.planner.parameters(), lr=self.planner_learning_rate, **self.optimizer_kwargs
@@ -306,7 +313,7 @@ class HybridSACPolicy(BasePolicy):
         """Planning context of observations: state and formula features, without gradient.
 
         The planner's REINFORCE loss trains the planner only; the formula encoder is trained by
-        the critic and actor losses (method.md).
+        the critic and actor losses (see the module docstring).
         """
         with th.no_grad():
             state = obs["state"].flatten(start_dim=1).float()
@@ -343,6 +350,13 @@ class HybridSACPolicy(BasePolicy):
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._predict(obs, deterministic=deterministic)
+
+    def primitive_logits(self, observation: PyTorchObs) -> th.Tensor:
+        """``(B, K)`` logits of the primitive choice ``π_k`` of observations, −inf at forbidden ones.
+
+        :param observation: the policy's observation as tensors (``obs_to_tensor``), waypoint included
+        """
+        return self.actor.primitive_logits(self.extract_features(observation, self.features_extractor))
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         features = self.extract_features(observation, self.features_extractor)

@@ -9,7 +9,8 @@ a target scalar ``y``, and ``α_i^l`` the attention token ``i`` *receives* in bl
 (averaged over the heads and over the non-pad query rows). The per-layer scores are signed and
 not normalised; their sum over layers is the token's AttCAT score. The target ``y`` used by
 ``hytl-explain`` is the logit of the primitive the policy chooses (the natural "class" of the
-decision); any scalar computed from the encoder's output works.
+decision); any scalar computed from the encoder's output works. :func:`explain_model` explains
+that decision of a trained :class:`hytl_sb3.HybridSAC`.
 """
 
 from __future__ import annotations
@@ -19,6 +20,10 @@ from collections.abc import Callable
 import numpy as np
 import torch as th
 from torch import nn
+
+from hytl_sb3.hybrid_sac import HybridSAC
+from hytl_sb3.hybrid_sac.env_facts import env_facts
+from hytl_sb3.task_representation import WAYPOINT_KEY
 
 
 def attcat_from_layers(
@@ -47,7 +52,7 @@ def attcat_from_layers(
 def attcat(encoder: nn.Module, target: Callable[[], th.Tensor]) -> tuple[np.ndarray, np.ndarray]:
     """Run ``target()`` (which must call ``encoder``) and return the AttCAT scores of its formula.
 
-    :param encoder: an :class:`hytl_sb3.task_representation.LTLTransformer` (any module with
+    :param encoder: an :class:`~hytl_sb3.task_representation.LTLTransformer` (any module with
         ``blocks`` of pre-LN blocks that record attention, and ``token_features``)
     :param target: computes the scalar ``y`` to explain, calling the encoder exactly once on the
         token rows to explain
@@ -81,3 +86,33 @@ def attcat(encoder: nn.Module, target: Callable[[], th.Tensor]) -> tuple[np.ndar
             block.record_attention = flag
     scores = attcat_from_layers([o.detach() for o in outputs], list(gradients), attentions, pad_masks[0])
     return scores.detach().cpu().numpy(), pad_masks[0].cpu().numpy()
+
+
+def explain_model(model: HybridSAC, observation: dict[str, np.ndarray]) -> tuple[np.ndarray, list[str], str]:
+    """AttCAT scores of the primitive a model chooses in one observation (its mode).
+
+    The target is the chosen primitive's logit; with waypoints, the observation gets the
+    waypoint a deterministic plan makes current in it.
+
+    :param model: a model with the LTL Transformer (presets ``hytl``, ``traps-tf-ltl``) and an env
+    :param observation: one (not vectorised) observation of the model's env
+    :return: ``(layers, tokens)`` scores of the formula's non-pad tokens, the token names and
+        the chosen primitive's name
+    :raises ValueError: for a model without the LTL Transformer
+    """
+    policy = model.policy
+    encoder = getattr(policy.features_extractor, "ltl_encoder", None)
+    if encoder is None or not hasattr(encoder, "blocks"):
+        raise ValueError("hytl-explain needs a run with the LTL Transformer (presets hytl, traps-tf-ltl)")
+    batch = {key: np.asarray(value)[None] for key, value in observation.items()}
+    if model.use_waypoints and WAYPOINT_KEY not in batch:
+        batch, _ = model.waypoint_observation(batch, deterministic=True)
+    tensors, _ = policy.obs_to_tensor(batch)
+    policy.set_training_mode(False)
+    chosen = int(policy.primitive_logits(tensors).argmax(dim=-1)[0])
+    scores, pad_mask = attcat(encoder, lambda: policy.primitive_logits(tensors)[0, chosen])
+    keep = ~pad_mask[0]
+    facts = env_facts(model.env)
+    assert facts.vocabulary is not None
+    tokens = [facts.vocabulary.tokens[int(token)] for token in batch["ltl"][0][keep]]
+    return scores[:, 0, keep], tokens, facts.primitive_names[chosen]

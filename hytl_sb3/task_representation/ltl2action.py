@@ -1,6 +1,6 @@
 """LTL2Action's formula encoder: a relational GCN over the syntax tree, in plain PyTorch (no DGL).
 
-Vaezipoor et al., "LTL2Action" (ICML 2021), as summarised in ``method.md``: node features are
+Vaezipoor et al., "LTL2Action" (ICML 2021), as in its released code: node features are
 one-hot over operators and propositions, a Linear layer maps them to 32 dims, one
 weight-shared relational graph convolution with four edge types (self, unary argument, binary
 left, binary right; edges run child → parent) is applied 8 times to ``[h, h_0]`` with tanh, and
@@ -19,7 +19,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from hytl_sb3.task_representation import PAD_TOKEN
+from hytl_envs.ltl import PAD
 
 #: Edge types of the relational graph convolution.
 SELF_EDGE, UNARY_EDGE, LEFT_EDGE, RIGHT_EDGE = range(4)
@@ -28,11 +28,11 @@ SELF_EDGE, UNARY_EDGE, LEFT_EDGE, RIGHT_EDGE = range(4)
 def syntax_tree_edges(tokens: Sequence[int], token_arity: Sequence[int]) -> list[tuple[int, int, int]]:
     """Child → parent edges of a prefix-order token row.
 
-    :param tokens: token ids in prefix order, pads (``0``) at the end
+    :param tokens: token ids in prefix order, pads (:data:`hytl_envs.ltl.PAD`) at the end
     :param token_arity: arity of every token id
     :return: ``(edge_type, child_position, parent_position)`` triples, self edges included
     """
-    length = next((i for i, t in enumerate(tokens) if t == PAD_TOKEN), len(tokens))
+    length = next((i for i, t in enumerate(tokens) if t == PAD), len(tokens))
     edges = [(SELF_EDGE, i, i) for i in range(length)]
 
     def subtree_end(position: int) -> int:
@@ -57,8 +57,8 @@ class LTL2ActionGNN(nn.Module):
     """Relational GCN encoder of LTL2Action (see the module docstring).
 
     :param vocab_size: number of token ids ``V``
-    :param token_arity: arity of every token id (length ``V``); ask the env's vocabulary,
-        see :func:`hytl_sb3.presets.token_arities`
+    :param token_arity: arity of every token id (length ``V``): the env's
+        :attr:`hytl_envs.ltl.Vocabulary.arities`
     :param hidden_dim: node feature width (32 in LTL2Action)
     :param n_message_passing: times the weight-shared convolution is applied (8)
     :param output_dim: width of the root readout (32)

@@ -1,0 +1,221 @@
+"""The waypoint side of HybridSAC's rollouts: each training env's plan, guidance and episode.
+
+HyTL plans one waypoint sequence per episode from its first observation. While SB3 collects
+rollouts, :class:`WaypointRollout` keeps every training env's sequence and current waypoint
+(:class:`hytl_sb3.waypoint_planning.WaypointGuidance`), adds the guidance term to the reward
+the learner stores, records each episode's first observation, plan and return ``R̃``, and,
+once episodes have finished, takes the planner's REINFORCE step on them.
+:class:`hytl_sb3.HybridSAC` owns one and calls it from SB3's hooks (``_setup_learn``,
+``_store_transition``, ``train``, ``dump_logs``).
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.logger import Logger
+
+from hytl_sb3.hybrid_sac.policies import HybridSACPolicy
+from hytl_sb3.task_representation import WAYPOINT_KEY
+from hytl_sb3.waypoint_planning import WaypointGuidance
+
+#: Samples ``(n, n_waypoints, 3)`` waypoint sequences from ``n`` (vectorised) observations.
+Planner = Callable[[dict[str, np.ndarray]], np.ndarray]
+
+
+def end_effector_positions(
+    observation: dict[str, np.ndarray], eef_key: str, eef_slice: Sequence[int]
+) -> np.ndarray:
+    """``(n, 3)`` end-effector positions of ``n`` (vectorised) observations."""
+    start, stop = eef_slice
+    return np.asarray(observation[eef_key], dtype=np.float32)[:, start:stop]
+
+
+def with_waypoint(observation: dict[str, np.ndarray], waypoint: np.ndarray) -> dict[str, np.ndarray]:
+    """The observation with its current waypoint under :data:`WAYPOINT_KEY`."""
+    return {**observation, WAYPOINT_KEY: waypoint.astype(np.float32)}
+
+
+@dataclass
+class PlannedEpisode:
+    """One env's episode as the planner's REINFORCE loss sees it.
+
+    :param observation: the episode's first observation (the env's keys)
+    :param start: ``w_0``, the end-effector position in it
+    :param waypoints: ``(n_waypoints, 3)`` sampled waypoints ``w_1..w_n``
+    :param episode_return: ``R̃``, the sum of the rewards the learner stored
+    :param reached: index of the current waypoint when the episode ended
+    """
+
+    observation: dict[str, np.ndarray]
+    start: np.ndarray
+    waypoints: np.ndarray
+    episode_return: float = 0.0
+    reached: int = 0
+
+
+class WaypointRollout:
+    """Plans, current waypoints, guidance reward and planner episodes of the training envs.
+
+    :param n_envs: number of training envs
+    :param observation_keys: keys of the env's observation (the planner reads them)
+    :param eef_key: observation key holding the end-effector position
+    :param eef_slice: ``(start, stop)`` of the end-effector position in that key
+    :param way_dist: distance (m) at which guidance moves on to the next waypoint
+    :param shaping_weight: weight of the guidance term ``ctrl_r`` added to the stored reward
+        (0: off)
+    :param baseline_window: finished episodes averaged for the REINFORCE baseline
+    :param stats_window: episodes averaged in the ``rollout/r_way`` statistic
+    """
+
+    def __init__(
+        self,
+        n_envs: int,
+        observation_keys: Sequence[str],
+        eef_key: str,
+        eef_slice: Sequence[int],
+        way_dist: float,
+        shaping_weight: float,
+        baseline_window: int,
+        stats_window: int,
+    ) -> None:
+        self.observation_keys = tuple(observation_keys)
+        self.eef_key = eef_key
+        self.eef_slice = tuple(eef_slice)
+        self.way_dist = way_dist
+        self.shaping_weight = shaping_weight
+        self.guidance: WaypointGuidance | None = None
+        #: The running episode of every env, and the finished ones not yet trained on.
+        self.episodes: list[PlannedEpisode] = []
+        self.finished: list[PlannedEpisode] = []
+        #: ``(n_envs, n_waypoints, 3)`` plans of the training envs, ``None`` before learning.
+        self.last_waypoints: np.ndarray | None = None
+        self._planner_returns: collections.deque[float] = collections.deque(maxlen=baseline_window)
+        self._episode_r_way = np.zeros(n_envs)
+        self._r_way_buffer: collections.deque[float] = collections.deque(maxlen=stats_window)
+
+    @property
+    def started(self) -> bool:
+        """Whether the envs have plans (:meth:`start` was called)."""
+        return self.guidance is not None
+
+    def eef(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """``(n, 3)`` end-effector positions of vectorised observations."""
+        return end_effector_positions(observation, self.eef_key, self.eef_slice)
+
+    def current(self) -> np.ndarray:
+        """``(n_envs, 3)`` current waypoint of every training env."""
+        assert self.guidance is not None, "call start() first"
+        return self.guidance.current()
+
+    def episode(self, observation: dict[str, np.ndarray], env_index: int, plan: np.ndarray) -> PlannedEpisode:
+        """The planner's record of an episode starting at env ``env_index``'s ``observation``."""
+        return PlannedEpisode(
+            observation={key: np.array(observation[key][env_index]) for key in self.observation_keys},
+            start=self.eef(observation)[env_index].copy(),
+            waypoints=plan.copy(),
+        )
+
+    def start(self, observation: dict[str, np.ndarray], plans: np.ndarray) -> None:
+        """Give every training env its plan for the episode its ``observation`` starts."""
+        self.guidance = WaypointGuidance(plans, self.way_dist)
+        self.guidance.advance(self.eef(observation))
+        self.episodes = [
+            self.episode(observation, env_index, plans[env_index]) for env_index in range(len(plans))
+        ]
+        self.last_waypoints = plans
+
+    def transition(
+        self,
+        observation: dict[str, np.ndarray],
+        next_observation: dict[str, np.ndarray],
+        new_observation: dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        plan: Planner,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Account for one step of the training envs; envs whose episode ended get a new plan.
+
+        :param observation: the observation the action was taken in
+        :param next_observation: the step's next observation (terminal ones for finished episodes)
+        :param new_observation: what the envs returned (first observations of the new episodes)
+        :param reward: the envs' rewards
+        :param dones: which episodes ended
+        :param plan: samples the plans of the new episodes
+        :return: the waypoints of ``observation`` and of ``next_observation``, and the reward
+            to store (the env's reward plus the guidance term)
+        """
+        assert self.guidance is not None, "call start() first"
+        guidance = self.guidance
+        waypoint = guidance.current()
+        eef_before, eef_after = self.eef(observation), self.eef(next_observation)
+        r_way = np.zeros(len(dones), dtype=np.float32)
+        if self.shaping_weight:
+            # The guidance term of HyTL's released code: 1 within way_dist of the current
+            # waypoint (guidance then moves on), else the decrease in distance to it.
+            distance_before = np.linalg.norm(eef_before - waypoint, axis=1)
+            distance_after = np.linalg.norm(eef_after - waypoint, axis=1)
+            ctrl_r = np.where(distance_after < self.way_dist, 1.0, distance_before - distance_after)
+            r_way = (self.shaping_weight * ctrl_r).astype(np.float32)
+        stored_reward = np.array(reward, dtype=np.float32) + r_way
+        self._episode_r_way = self._episode_r_way + r_way
+        for env_index in np.flatnonzero(dones):
+            self._r_way_buffer.append(float(self._episode_r_way[env_index]))
+            self._episode_r_way[env_index] = 0.0
+        guidance.advance(eef_after)  # waypoint of next_observation (also of terminal observations)
+        next_waypoint = guidance.current()
+        for env_index, episode in enumerate(self.episodes):
+            episode.episode_return += float(stored_reward[env_index])  # R̃: the reward the learner sees
+        if dones.any():
+            new_plans = plan(new_observation)
+            for env_index in np.flatnonzero(dones):
+                self.episodes[env_index].reached = int(guidance.index[env_index])
+                self.finished.append(self.episodes[env_index])
+                guidance.restart(env_index, new_plans[env_index])
+                self.episodes[env_index] = self.episode(new_observation, env_index, new_plans[env_index])
+            guidance.advance(self.eef(new_observation))
+            self.last_waypoints = guidance.plans.copy()
+        return waypoint, next_waypoint, stored_reward
+
+    @property
+    def return_baseline(self) -> float:
+        """The REINFORCE baseline ``b``: mean return of the last finished episodes trained on."""
+        return float(np.mean(self._planner_returns)) if self._planner_returns else 0.0
+
+    def train_planner(self, policy: HybridSACPolicy, logger: Logger) -> float | None:
+        """One REINFORCE step on the episodes finished since the last one; returns the loss.
+
+        ``J_w = −mean(log π_w(w) · (R̃ − b))``; ``None`` (no step) without finished episodes.
+        """
+        planner, optimizer = policy.planner, policy.planner_optimizer
+        if planner is None or optimizer is None or not self.finished:
+            return None
+        episodes, self.finished = self.finished, []
+        returns = np.array([episode.episode_return for episode in episodes], dtype=np.float32)
+        logger.record("rollout/waypoint_index_at_end", float(np.mean([e.reached for e in episodes])))
+        # The baseline is the mean return of earlier episodes: including the episodes being
+        # trained on would shrink every advantage by (1 - 1/n) and zero the first one.
+        baseline = self.return_baseline
+        self._planner_returns.extend(returns.tolist())
+        advantages = th.as_tensor(returns - baseline, device=policy.device)
+        observation = {
+            key: np.stack([episode.observation[key] for episode in episodes]) for key in self.observation_keys
+        }
+        obs_tensor, _ = policy.obs_to_tensor(observation)
+        context = policy.planner_context(obs_tensor)
+        start = th.as_tensor(np.stack([episode.start for episode in episodes]), device=policy.device)
+        waypoints = th.as_tensor(np.stack([episode.waypoints for episode in episodes]), device=policy.device)
+        loss = -(planner.log_prob(context, start, waypoints) * advantages).mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        return float(loss.item())
+
+    def record_statistics(self, logger: Logger) -> None:
+        """Log the guidance term summed per episode (``rollout/r_way``) once episodes have ended."""
+        if self._r_way_buffer:
+            logger.record("rollout/r_way", float(np.mean(self._r_way_buffer)))
