@@ -1,7 +1,7 @@
 """MAPLE's five behaviour primitives, ported to robosuite 1.5's absolute world-frame OSC_POSE.
 
 A hybrid action is a primitive index and a padded vector of :data:`PARAM_DIM` = 8 values in
-[-1, 1]; each primitive reads only the slots it needs (see ``shared/spec/primitives.md``):
+[-1, 1]; each primitive reads only the slots it needs:
 
 ========== ===================== ============= =========== ============ ==========================
 slot       atomic                reach         grasp       push         release

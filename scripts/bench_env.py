@@ -1,4 +1,4 @@
-"""Benchmark the HyTL envs against stock robosuite and the raw MuJoCo limit (issue 7).
+"""Benchmark the HyTL envs against stock robosuite and the raw MuJoCo limit.
 
 For each task, in one process:
 
@@ -39,25 +39,15 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import hytl_envs  # noqa: F401  (registers the ids)
-from hytl_envs.env import controller_config
+from hytl_envs.simulation.arm import controller_config
 from hytl_envs.wrappers import FlattenHybridAction
 
 
 def robosuite_kwargs(hard_reset: bool) -> dict[str, Any]:
     """The settings the HyTL envs run robosuite with (robosuite's own stepping and observables)."""
-    return {
-        "robots": "Panda",
-        "controller_configs": controller_config("Panda"),
-        "use_camera_obs": False,
-        "has_renderer": False,
-        "has_offscreen_renderer": False,
-        "reward_shaping": True,
-        "reward_scale": 5.0,
-        "control_freq": 10,
-        "ignore_done": True,
-        "hard_reset": hard_reset,
-        "seed": 0,
-    }
+    from hytl_envs.tasks.common import with_defaults
+
+    return with_defaults({"controller_configs": controller_config("Panda"), "hard_reset": hard_reset, "seed": 0})
 
 
 def stock_lift(hard_reset: bool) -> Any:
@@ -80,14 +70,14 @@ def stock_nut_assembly(hard_reset: bool) -> Any:
 
 def hytl_cleanup_model(hard_reset: bool) -> Any:
     # robosuite 1.5 has no Cleanup: robosuite's own env.step on the HyTL model stands in.
-    from hytl_envs.tasks.models import HyTLCleanupTask
+    from hytl_envs.tasks.cleanup import HyTLCleanupTask
 
     return HyTLCleanupTask(**robosuite_kwargs(hard_reset))
 
 
 def hytl_peg_insertion_model(hard_reset: bool) -> Any:
     # robosuite 1.5 has only the two-arm peg-in-hole: robosuite's own env.step on the HyTL model.
-    from hytl_envs.tasks.models import HyTLPegInsertionTask
+    from hytl_envs.tasks.peg_insertion import HyTLPegInsertionTask
 
     return HyTLPegInsertionTask(**robosuite_kwargs(hard_reset))
 

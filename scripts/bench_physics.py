@@ -1,4 +1,4 @@
-"""Benchmark FastController against robosuite's env.step and the raw MuJoCo limit (issue 7).
+"""Benchmark FastController against robosuite's env.step and the raw MuJoCo limit .
 
 In one process, on a stock robosuite task (Panda, OSC_POSE with absolute world-frame goals,
 10 Hz: 50 substeps of 2 ms), for the same random actions (workspace goals, top-down
@@ -27,28 +27,7 @@ import time
 import numpy as np
 
 from hytl_envs.simulation.fast_control import random_osc_actions as random_actions
-
-
-def make_env(task: str, seed: int):
-    import robosuite
-    from robosuite.controllers import load_composite_controller_config
-
-    config = load_composite_controller_config(controller="BASIC")
-    config["body_parts"]["right"].update(input_type="absolute", input_ref_frame="world")
-    env = robosuite.make(
-        task,
-        robots="Panda",
-        controller_configs=config,
-        has_renderer=False,
-        has_offscreen_renderer=False,
-        use_camera_obs=False,
-        control_freq=10,
-        horizon=10**9,
-        hard_reset=False,
-        seed=seed,
-    )
-    env.reset()
-    return env
+from hytl_envs.simulation.fast_control import stock_robosuite_env as make_env
 
 
 def steps_per_second(step, actions: list[np.ndarray]) -> float:

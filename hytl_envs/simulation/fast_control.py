@@ -459,6 +459,33 @@ class FastController:
         return self.env._get_observations()
 
 
+def stock_robosuite_env(task: str = "Lift", seed: int = 0, **kwargs: Any) -> Any:
+    """A stock robosuite task under the HyTL controller (:func:`~hytl_envs.simulation.arm.controller_config`), reset.
+
+    For tests and benchmarks of the compiled step: Panda, no cameras or renderer, 10 Hz, a
+    horizon never reached and ``hard_reset=False``; ``kwargs`` (any ``robosuite.make``
+    argument) override these.
+    """
+    import robosuite
+
+    from hytl_envs.simulation.arm import controller_config
+
+    settings = {
+        "robots": "Panda",
+        "controller_configs": controller_config("Panda"),
+        "has_renderer": False,
+        "has_offscreen_renderer": False,
+        "use_camera_obs": False,
+        "control_freq": 10,
+        "horizon": 10**9,
+        "hard_reset": False,
+        "seed": seed,
+    }
+    env = robosuite.make(task, **{**settings, **kwargs})
+    env.reset()
+    return env
+
+
 def random_osc_actions(n: int, seed: int) -> list[np.ndarray]:
     """``n`` sensible absolute OSC_POSE actions for tests and benchmarks.
 

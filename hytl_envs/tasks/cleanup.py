@@ -15,10 +15,11 @@ from hytl_envs.tasks.common import (
     TABLE_BODY_POS,
     TableTaskModel,
     box_assembly,
-    env_docstring,
+    true_propositions,
     wood_material,
     xyzw,
 )
+from hytl_envs.tasks.docstring import env_docstring
 
 #: The bin, attached to the table at table-local (-0.175, -0.175, 0): world (-0.25, -0.175, 0.775).
 BIN_TABLE_POS = (-0.175, -0.175, 0.0)
@@ -213,12 +214,10 @@ class HyTLCleanupTask(TableTaskModel, ManipulationEnv):
     # ------------------------------------------------------------------ HyTL interface
 
     def labels(self) -> set[str]:
-        labels = set()
-        if self.jello_pushed():
-            labels.add("jello_pushed")
-        if self.spam_in_bin():
-            labels.add("spam_in_bin")
-        return labels
+        return true_propositions(
+            jello_pushed=self.jello_pushed(),
+            spam_in_bin=self.spam_in_bin(),
+        )
 
     def keypoints(self) -> dict[str, list[np.ndarray]]:
         return {

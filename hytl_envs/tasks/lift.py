@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from robosuite.environments.manipulation.lift import Lift
 
 from hytl_envs.env import HyTLEnv
 from hytl_envs.tasks import TASKS
-from hytl_envs.tasks.common import TABLE_OFFSET, HyTLTaskModel, env_docstring, with_defaults, xyzw
+from hytl_envs.tasks.common import TABLE_OFFSET, HyTLTaskModel, true_propositions, xyzw
+from hytl_envs.tasks.docstring import env_docstring
 
 #: ``cube_lifted``: the cube's bottom is more than this far above the table top.
 LIFT_CLEARANCE = 0.04
@@ -28,9 +27,6 @@ class HyTLLiftTask(HyTLTaskModel, Lift):
             :data:`~hytl_envs.tasks.common.ROBOSUITE_DEFAULTS` changes the defaults to MAPLE's.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**with_defaults(kwargs))
-
     def _load_model(self) -> None:
         self.table_offset = np.array(TABLE_OFFSET)
         super()._load_model()
@@ -39,12 +35,10 @@ class HyTLLiftTask(HyTLTaskModel, Lift):
         return self._body_pos(self.cube_body_id)
 
     def labels(self) -> set[str]:
-        labels = set()
-        if self._grasping(self.cube):
-            labels.add("cube_grasped")
-        if self._cube_pos()[2] - self.cube.size[2] > TABLE_OFFSET[2] + LIFT_CLEARANCE:
-            labels.add("cube_lifted")
-        return labels
+        return true_propositions(
+            cube_grasped=self._grasping(self.cube),
+            cube_lifted=self._cube_pos()[2] - self.cube.size[2] > TABLE_OFFSET[2] + LIFT_CLEARANCE,
+        )
 
     def keypoints(self) -> dict[str, list[np.ndarray]]:
         cube = self._cube_pos()

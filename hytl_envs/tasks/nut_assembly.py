@@ -14,7 +14,8 @@ from robosuite.utils.mjcf_utils import array_to_string
 
 from hytl_envs.env import HyTLEnv
 from hytl_envs.tasks import TASKS
-from hytl_envs.tasks.common import TABLE_OFFSET, HyTLTaskModel, env_docstring, with_defaults, xyzw
+from hytl_envs.tasks.common import TABLE_OFFSET, HyTLTaskModel, true_propositions, xyzw
+from hytl_envs.tasks.docstring import env_docstring
 
 #: MAPLE's pegs (world frame): centre position and geom half-size. Stock robosuite 1.5 puts
 #: them at x = 0.23 with half-height 0.1.
@@ -89,7 +90,7 @@ class HyTLNutAssemblyTask(HyTLTaskModel, NutAssembly):
         for fixed in ("single_object_mode", "nut_type"):
             if fixed in kwargs:
                 raise TypeError(f"{type(self).__name__} has one round nut: {fixed!r} cannot be set")
-        super().__init__(single_object_mode=0, **with_defaults({"table_offset": TABLE_OFFSET, **kwargs}))
+        super().__init__(single_object_mode=0, **{"table_offset": TABLE_OFFSET, **kwargs})
 
     def _load_model(self) -> None:
         # Skip NutAssembly's model (two nuts, stock pegs); load the robot as it does.
@@ -174,14 +175,11 @@ class HyTLNutAssemblyTask(HyTLTaskModel, NutAssembly):
     # ------------------------------------------------------------------ HyTL interface
 
     def labels(self) -> set[str]:
-        labels = set()
-        if np.linalg.norm(self._grip_site_pos() - self._handle_pos()) < REACHED_DISTANCE:
-            labels.add("nut_reached")
-        if self._grasping(self.nut):
-            labels.add("nut_grasped")
-        if self._check_success():
-            labels.add("nut_on_peg")
-        return labels
+        return true_propositions(
+            nut_reached=np.linalg.norm(self._grip_site_pos() - self._handle_pos()) < REACHED_DISTANCE,
+            nut_grasped=self._grasping(self.nut),
+            nut_on_peg=self._check_success(),
+        )
 
     def keypoints(self) -> dict[str, list[np.ndarray]]:
         peg = self._round_peg_pos()

@@ -14,10 +14,11 @@ from hytl_envs.tasks.common import (
     TABLE_BODY_POS,
     TableTaskModel,
     box_assembly,
-    env_docstring,
+    true_propositions,
     wood_material,
     xyzw,
 )
+from hytl_envs.tasks.docstring import env_docstring
 
 #: The block's centre (world) and orientation: rotated -90° about z, so its local +x (the hole
 #: axis) points along world -y. Spans x ∈ [-0.275, 0.125], y ∈ [-0.38, -0.22], z ∈ [0.80, 1.00].
@@ -219,14 +220,11 @@ class HyTLPegInsertionTask(TableTaskModel, ManipulationEnv):
     # ------------------------------------------------------------------ HyTL interface
 
     def labels(self) -> set[str]:
-        labels = set()
-        if self.peg_grasped():
-            labels.add("peg_grasped")
-        if self.hole_reached():
-            labels.add("hole_reached")
-        if self.peg_inserted():
-            labels.add("peg_inserted")
-        return labels
+        return true_propositions(
+            peg_grasped=self.peg_grasped(),
+            hole_reached=self.hole_reached(),
+            peg_inserted=self.peg_inserted(),
+        )
 
     def keypoints(self) -> dict[str, list[np.ndarray]]:
         reach = self._hole_pos() - REACH_KEYPOINT_OFFSET * self._hole_axis()

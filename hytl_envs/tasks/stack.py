@@ -9,7 +9,8 @@ from robosuite.environments.manipulation.stack import Stack
 
 from hytl_envs.env import HyTLEnv
 from hytl_envs.tasks import TASKS
-from hytl_envs.tasks.common import TABLE_OFFSET, HyTLTaskModel, env_docstring, with_defaults, xyzw
+from hytl_envs.tasks.common import TABLE_OFFSET, HyTLTaskModel, true_propositions, xyzw
+from hytl_envs.tasks.docstring import env_docstring
 
 #: cubeA counts as lifted when its centre is above this height (table top + 4 cm).
 LIFT_HEIGHT = TABLE_OFFSET[2] + 0.04
@@ -50,9 +51,6 @@ class HyTLStackTask(HyTLTaskModel, Stack):
             ``hard_reset=False``, a horizon never reached).
     """
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**with_defaults(kwargs))
-
     def _load_model(self) -> None:
         self.table_offset = np.array(TABLE_OFFSET)
         super()._load_model()
@@ -92,12 +90,10 @@ class HyTLStackTask(HyTLTaskModel, Stack):
     # ------------------------------------------------------------------ HyTL interface
 
     def labels(self) -> set[str]:
-        labels = set()
-        if self._grasping(self.cubeA):
-            labels.add("cube_grasped")
-        if self._check_success():
-            labels.add("cube_stacked")
-        return labels
+        return true_propositions(
+            cube_grasped=self._grasping(self.cubeA),
+            cube_stacked=self._check_success(),
+        )
 
     def keypoints(self) -> dict[str, list[np.ndarray]]:
         return {

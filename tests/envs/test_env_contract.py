@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 import warnings
 
 import gymnasium
@@ -13,7 +11,6 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-import hytl_envs
 from hytl_envs.ltl import FALSE, TRUE, Formula, parse
 from hytl_envs.registration import ENV_IDS
 from hytl_envs.wrappers import FlattenHybridAction
@@ -26,23 +23,6 @@ def env(request):
     env = gymnasium.make(f"hytl_envs:{request.param}", seed=0)  # the module-prefixed form
     yield env.unwrapped
     env.close()
-
-
-def test_import_is_cheap():
-    code = (
-        "import sys, hytl_envs, hytl_envs.env, hytl_envs.primitives, hytl_envs.tasks, hytl_envs.wrappers; "
-        "heavy = sorted(m for m in ('torch', 'stable_baselines3', 'robosuite', 'mujoco') if m in sys.modules); "
-        "print(','.join(heavy))"
-    )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == ""
-
-
-def test_registered_ids():
-    for env_id, entry_point in ENV_IDS.items():
-        assert gymnasium.spec(env_id).entry_point == entry_point
-        assert isinstance(entry_point, str)
-    assert hytl_envs.__version__
 
 
 def test_gymnasium_check_env(env):

@@ -1,4 +1,4 @@
-"""The four paper tasks as HyTL envs (issue 4): registration, interface, labels through the env.
+"""The four paper tasks as HyTL envs: registration, interface, labels through the env.
 
 The contract every registered id keeps (check_env, determinism, truncation, custom ltl) is in
 ``test_env_contract.py``; the robosuite models' geometry, rewards and labels in

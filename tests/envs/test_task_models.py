@@ -1,6 +1,6 @@
-"""The robosuite task models of Stack, Nut Assembly, Cleanup and Peg Insertion (issue 4).
+"""The robosuite task models: MAPLE's settings, and each task's geometry, labels and rewards.
 
-Every number asserted here is from ``shared/spec/tasks.md``. States are hand-set by writing
+Every number asserted here is MAPLE's (each task env's docstring lists them). States are hand-set by writing
 object joints (``set_joint_qpos`` + ``forward``); grasps are real: with gravity off, the arm is
 driven by robosuite's default (delta OSC) controller, the object is put between the open
 fingers and the gripper closes on it.
@@ -17,19 +17,21 @@ import pytest
 pytest.importorskip("robosuite")
 
 from hytl_envs.ltl import parse
-from hytl_envs.tasks.models import (
-    HyTLCleanupTask,
-    HyTLNutAssemblyTask,
-    HyTLPegInsertionTask,
-    HyTLStackTask,
-)
-from hytl_envs.tasks.models.common import PANDA_INIT_QPOS
+from hytl_envs.tasks import TASKS
+from hytl_envs.tasks.cleanup import HyTLCleanupTask
+from hytl_envs.tasks.common import PANDA_INIT_QPOS
+from hytl_envs.tasks.lift import HyTLLiftTask
+from hytl_envs.tasks.nut_assembly import HyTLNutAssemblyTask
+from hytl_envs.tasks.peg_insertion import HyTLPegInsertionTask
+from hytl_envs.tasks.stack import HyTLStackTask
 
 MODELS = {
-    "stack": (HyTLStackTask, 23),
-    "nut": (HyTLNutAssemblyTask, 14),
-    "cleanup": (HyTLCleanupTask, 14),
-    "peg": (HyTLPegInsertionTask, 16),
+    # name: (model, size of its object observation, its task)
+    "lift": (HyTLLiftTask, 10, TASKS["HyTL-Lift-v0"]),
+    "stack": (HyTLStackTask, 23, TASKS["HyTL-Stack-v0"]),
+    "nut": (HyTLNutAssemblyTask, 14, TASKS["HyTL-NutAssembly-v0"]),
+    "cleanup": (HyTLCleanupTask, 14, TASKS["HyTL-Cleanup-v0"]),
+    "peg": (HyTLPegInsertionTask, 16, TASKS["HyTL-PegInsertion-v0"]),
 }
 SEEDS = (0, 1, 2, 3, 4)
 
@@ -41,30 +43,10 @@ def yaw_quat(yaw: float) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def envs() -> Iterator[dict[str, object]]:
-    built = {name: cls() for name, (cls, _) in MODELS.items()}
+    built = {name: cls() for name, (cls, _, _) in MODELS.items()}
     yield built
     for env in built.values():
         env.close()
-
-
-@pytest.fixture
-def stack(envs):
-    return fresh(envs["stack"])
-
-
-@pytest.fixture
-def nut(envs):
-    return fresh(envs["nut"])
-
-
-@pytest.fixture
-def cleanup(envs):
-    return fresh(envs["cleanup"])
-
-
-@pytest.fixture
-def peg(envs):
-    return fresh(envs["peg"])
 
 
 def fresh(env, seed: int = 0):
@@ -148,9 +130,10 @@ def test_interface(envs, name) -> None:
     assert set(keypoints) == {"reach", "grasp", "push"}
     for points in keypoints.values():
         assert all(point.shape == (3,) for point in points)
-    assert parse(env.default_formula).propositions == set(env.propositions)
-    assert env.labels() <= set(env.propositions)
-    assert isinstance(env._check_success(), bool) and not env._check_success()
+    task = MODELS[name][2]
+    assert parse(task.default_ltl).propositions == set(task.propositions)
+    assert env.labels() <= set(task.propositions)
+    assert isinstance(env._check_success(), (bool, np.bool_)) and not env._check_success()
     assert 0.0 <= env.reward() < 5.0
 
 
@@ -167,17 +150,18 @@ def test_reseeding_is_deterministic(envs, name) -> None:
     assert samplers and all(sampler.rng is env.rng for sampler in samplers)
 
 
-def test_primitive_overrides_are_primitive_config_fields() -> None:
+def test_task_primitive_settings_change_only_their_own_fields() -> None:
     from hytl_envs.primitives import PrimitiveConfig
 
-    nut = PrimitiveConfig().replace(**HyTLNutAssemblyTask.primitive_overrides)
-    assert nut.affordance_thresholds["grasp"] == (0.06, 0.06, 0.06)
-    assert nut.affordance_thresholds["reach"] == PrimitiveConfig().affordance_thresholds["reach"]
-    assert nut.affordance_thresholds["push"] == PrimitiveConfig().affordance_thresholds["push"]
-    peg = PrimitiveConfig().replace(**HyTLPegInsertionTask.primitive_overrides)
-    assert peg.goal_high[2] == 1.00 and peg.goal_high[:2] == PrimitiveConfig().goal_high[:2]
-    assert HyTLPegInsertionTask.discrete_entropy_factor == 0.375
-    assert HyTLStackTask.primitive_overrides == {} and HyTLCleanupTask.primitive_overrides == {}
+    default = PrimitiveConfig()
+    nut = TASKS["HyTL-NutAssembly-v0"].primitive_config
+    assert nut == default.replace(affordance_thresholds={**default.affordance_thresholds, "grasp": (0.06,) * 3})
+    peg = TASKS["HyTL-PegInsertion-v0"].primitive_config
+    assert peg == default.replace(goal_high=(*default.goal_high[:2], 1.00))
+    assert TASKS["HyTL-PegInsertion-v0"].discrete_entropy_factor == 0.375
+    for env_id in ("HyTL-Lift-v0", "HyTL-Stack-v0", "HyTL-Cleanup-v0"):
+        assert TASKS[env_id].primitive_config == default
+        assert TASKS[env_id].discrete_entropy_factor is None
 
 
 # ---------------------------------------------------------------------- Stack
@@ -193,7 +177,8 @@ def test_stack_placements(envs) -> None:
             assert pos[2] == pytest.approx(0.80 + half + 0.01)
 
 
-def test_stack_released_on_b_is_stacked(stack) -> None:
+def test_stack_released_on_b_is_stacked(envs) -> None:
+    stack = fresh(envs["stack"])
     b = object_pos(stack, stack.cubeB)
     set_pose(stack, stack.cubeA.joints[0], b + np.array([0.0, 0.0, 0.045 - 0.001]))  # 1 mm into B: touching
     assert stack.labels() == {"cube_stacked"}
@@ -202,7 +187,8 @@ def test_stack_released_on_b_is_stacked(stack) -> None:
     assert stack.reward() == pytest.approx(7.5)
 
 
-def test_stack_lifted_away_from_b(stack) -> None:
+def test_stack_lifted_away_from_b(envs) -> None:
+    stack = fresh(envs["stack"])
     b = object_pos(stack, stack.cubeB)
     set_pose(stack, stack.cubeA.joints[0], b + np.array([0.1, 0.0, 0.1]))
     stages = stack.staged_rewards()
@@ -211,7 +197,8 @@ def test_stack_lifted_away_from_b(stack) -> None:
     assert stack.reward() == pytest.approx(max(stages) * 5 / 3)
 
 
-def test_stack_grasped_on_b_pays_2_5_but_is_not_stacked(stack) -> None:
+def test_stack_grasped_on_b_pays_2_5_but_is_not_stacked(envs) -> None:
+    stack = fresh(envs["stack"])
     with zero_gravity(stack):
         set_pose(stack, stack.cubeA.joints[0], stack._grip_site_pos())
         close_gripper(stack)
@@ -227,7 +214,8 @@ def test_stack_grasped_on_b_pays_2_5_but_is_not_stacked(stack) -> None:
 # ---------------------------------------------------------------------- Nut Assembly
 
 
-def test_nut_arena_has_maples_pegs(nut) -> None:
+def test_nut_arena_has_maples_pegs(envs) -> None:
+    nut = fresh(envs["nut"])
     model, data = nut.sim.model, nut.sim.data
     for body, pos, size in (
         ("peg1", (0.05, 0.1, 0.85), (0.016, 0.016, 0.05)),
@@ -255,7 +243,8 @@ def test_nut_placements(envs) -> None:
     assert np.ptp(np.mod(yaws, 2 * np.pi)) > 0.5  # random yaw
 
 
-def test_nut_released_on_round_peg(nut) -> None:
+def test_nut_released_on_round_peg(envs) -> None:
+    nut = fresh(envs["nut"])
     set_pose(nut, nut.nut.joints[0], (0.05, -0.1, 0.82))
     assert nut.labels() == {"nut_on_peg"}
     assert nut.staged_rewards() == (0.0, 0.0, 0.0, 0.0)
@@ -266,7 +255,8 @@ def test_nut_released_on_round_peg(nut) -> None:
     assert "nut_on_peg" not in nut.labels()
 
 
-def test_nut_on_peg_requires_release(nut) -> None:
+def test_nut_on_peg_requires_release(envs) -> None:
+    nut = fresh(envs["nut"])
     with zero_gravity(nut):
         move_grip_site(nut, (0.05, -0.1, 0.95))
         move_grip_site(nut, (0.05, -0.1, 0.88))  # open fingers straddling the round peg's top
@@ -275,7 +265,8 @@ def test_nut_on_peg_requires_release(nut) -> None:
         assert "nut_on_peg" not in nut.labels() and not nut._check_success()
 
 
-def test_nut_reached_and_grasped(nut) -> None:
+def test_nut_reached_and_grasped(envs) -> None:
+    nut = fresh(envs["nut"])
     eef = nut._grip_site_pos()
     set_pose(nut, nut.nut.joints[0], eef - [0.06 + 0.025, 0.0, 0.0])  # handle 2.5 cm from the grip site
     assert nut.labels() == {"nut_reached"}
@@ -298,7 +289,8 @@ def test_nut_reached_and_grasped(nut) -> None:
 # ---------------------------------------------------------------------- Cleanup
 
 
-def test_cleanup_arena_geometry(cleanup) -> None:
+def test_cleanup_arena_geometry(envs) -> None:
+    cleanup = fresh(envs["cleanup"])
     model, data = cleanup.sim.model, cleanup.sim.data
     np.testing.assert_allclose(data.body_xpos[cleanup.bin_body_id], [-0.25, -0.175, 0.775])
     expected = {
@@ -349,7 +341,8 @@ def test_cleanup_objects_and_placements(envs) -> None:
         assert np.linalg.norm(spam[:2] - jello[:2]) > env.spam.horizontal_radius + env.jello.horizontal_radius
 
 
-def test_cleanup_spam_in_bin(cleanup) -> None:
+def test_cleanup_spam_in_bin(envs) -> None:
+    cleanup = fresh(envs["cleanup"])
     set_pose(cleanup, cleanup.spam.joints[0], (-0.25 + 0.05, -0.175 - 0.1, 0.815 + 0.02475))
     assert cleanup.labels() == {"spam_in_bin"}
     stages = cleanup.staged_rewards()
@@ -364,7 +357,8 @@ def test_cleanup_spam_in_bin(cleanup) -> None:
     assert "spam_in_bin" not in cleanup.labels()
 
 
-def test_cleanup_jello_pushed(cleanup) -> None:
+def test_cleanup_jello_pushed(envs) -> None:
+    cleanup = fresh(envs["cleanup"])
     set_pose(cleanup, cleanup.jello.joints[0], (-0.225, 0.15, 0.816))
     assert cleanup.labels() == {"jello_pushed"}
     assert cleanup.staged_rewards().push == pytest.approx(1.0)
@@ -377,7 +371,8 @@ def test_cleanup_jello_pushed(cleanup) -> None:
     assert cleanup.reward() == pytest.approx(5 * (2 - np.tanh(5 * 0.09)))
 
 
-def test_cleanup_spam_grasped_stages(cleanup) -> None:
+def test_cleanup_spam_grasped_stages(envs) -> None:
+    cleanup = fresh(envs["cleanup"])
     with zero_gravity(cleanup):
         set_pose(cleanup, cleanup.spam.joints[0], cleanup._grip_site_pos())
         close_gripper(cleanup)
@@ -397,7 +392,8 @@ HOLE = np.array([-0.075, -0.30, 0.90])
 ALONG_HOLE = yaw_quat(-np.pi / 2)  # the peg's +x along world -y, the hole axis
 
 
-def test_peg_block_geometry(peg) -> None:
+def test_peg_block_geometry(envs) -> None:
+    peg = fresh(envs["peg"])
     model, data = peg.sim.model, peg.sim.data
     np.testing.assert_allclose(data.body_xpos[peg.block_body_id], HOLE)
     np.testing.assert_allclose(peg._hole_axis(), [0.0, -1.0, 0.0], atol=1e-12)
@@ -419,7 +415,8 @@ def test_peg_block_geometry(peg) -> None:
     assert np.min(lows[:, 2][lows[:, 2] > 0.85]) == pytest.approx(0.93)
 
 
-def test_peg_object(peg) -> None:
+def test_peg_object(envs) -> None:
+    peg = fresh(envs["peg"])
     model = peg.sim.model
     for name, size, pos in (
         ("peg_shaft", (0.075, 0.02, 0.02), (0, 0, 0)),
@@ -445,7 +442,8 @@ def test_peg_placements(envs) -> None:
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.009])
-def test_peg_fits_the_hole_along_its_axis(peg, offset) -> None:
+def test_peg_fits_the_hole_along_its_axis(envs, offset) -> None:
+    peg = fresh(envs["peg"])
     for t in (-0.05, 0.0, 0.05):  # t = (c - p)·n: p = c - t n = c + (0, t, 0)
         set_pose(peg, peg.peg.joints[0], HOLE + np.array([offset, t, -offset]), ALONG_HOLE)
         assert not peg.check_contact(peg.peg, peg.block)
@@ -455,14 +453,16 @@ def test_peg_fits_the_hole_along_its_axis(peg, offset) -> None:
         assert peg.reward() == pytest.approx(5.0)
 
 
-def test_peg_clearance_is_one_centimetre(peg) -> None:
+def test_peg_clearance_is_one_centimetre(envs) -> None:
+    peg = fresh(envs["peg"])
     set_pose(peg, peg.peg.joints[0], HOLE + np.array([0.011, 0.0, 0.0]), ALONG_HOLE)
     assert peg.check_contact(peg.peg, peg.block)
     set_pose(peg, peg.peg.joints[0], HOLE + np.array([0.0, 0.0, 0.011]), ALONG_HOLE)
     assert peg.check_contact(peg.peg, peg.block)
 
 
-def test_peg_in_front_of_the_hole_needs_the_grasp(peg) -> None:
+def test_peg_in_front_of_the_hole_needs_the_grasp(envs) -> None:
+    peg = fresh(envs["peg"])
     set_pose(peg, peg.peg.joints[0], HOLE + np.array([0.0, 0.2, 0.0]), ALONG_HOLE)  # 20 cm before the hole
     alignment = peg.alignment()
     assert alignment.t == pytest.approx(0.2) and alignment.d == pytest.approx(0.0, abs=1e-12)
@@ -470,7 +470,8 @@ def test_peg_in_front_of_the_hole_needs_the_grasp(peg) -> None:
     assert peg.staged_rewards().align == 0.0
 
 
-def test_peg_held_in_line_before_the_hole(peg) -> None:
+def test_peg_held_in_line_before_the_hole(envs) -> None:
+    peg = fresh(envs["peg"])
     with zero_gravity(peg):
         move_grip_site(peg, HOLE + np.array([0.0, 0.3, 0.0]))  # the reach keypoint
         rotate_wrist(peg, np.pi / 2)  # fingers now close along x, across the peg

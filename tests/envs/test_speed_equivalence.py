@@ -1,4 +1,4 @@
-"""The fast low-level loop has robosuite's physics on every task (issue 7).
+"""The fast low-level loop has robosuite's physics on every task.
 
 For each registered task, the same random primitive commands from the same seeded state are
 executed once with the compiled loop (``fast=True``) and once with robosuite's own ``env.step``

@@ -1,7 +1,7 @@
-"""The scripted solutions (issue 4): they satisfy each task's formula within the budget.
+"""The scripted solutions: they satisfy each task's formula within the budget.
 
 The default suite runs one unseen episode per task and Cleanup's custom orders; the full
-10-seed rates (the issue's bar: 8/10, Peg Insertion 6/10) run behind ``-m expensive``.
+10-seed rates (the bar: 8/10, Peg Insertion 6/10) run behind ``-m expensive``.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 import hytl_envs  # noqa: F401
 from hytl_envs.scripted import CleanupPolicy, make_policy, run_episode, success_rate
 
-#: id -> the smallest success rate the issue asks for, over 10 unseen seeds.
+#: id -> the smallest success rate a task's script must reach over 10 unseen seeds.
 REQUIRED_RATE = {
     "HyTL-Lift-v0": 0.8,
     "HyTL-Stack-v0": 0.8,

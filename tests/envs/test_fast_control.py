@@ -1,8 +1,8 @@
-"""FastController (issue 7): robosuite's physics and bookkeeping, from one compiled control step.
+"""FastController: robosuite's physics and bookkeeping, from one compiled control step.
 
 The compiled step makes the same floating-point operations through the same libraries as
 robosuite, and its trajectories are bitwise robosuite's on this machine. The tests hold it to
-issue 7's 1e-6 on the joint positions: a single rounding difference (a matrix in the other
+1e-6 on the joint positions: a single rounding difference (a matrix in the other
 memory layout, an FMA) stays ~1e-14 until a contact event amplifies it to ~1e-2 (measured on
 Stack), so the tolerance still catches any deviation from robosuite's maths.
 """
@@ -12,7 +12,6 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,41 +25,23 @@ TOLERANCE = 1e-6
 STEPS = 150
 
 
-def make_env(task: str = "Lift", seed: int = 0, hard_reset: bool = False, **kwargs):
-    import robosuite
-    from robosuite.controllers import load_composite_controller_config
-
-    config = load_composite_controller_config(controller="BASIC")
-    config["body_parts"]["right"].update(input_type="absolute", input_ref_frame="world")
-    env = robosuite.make(
-        task,
-        robots="Panda",
-        controller_configs=config,
-        has_renderer=False,
-        has_offscreen_renderer=False,
-        use_camera_obs=False,
-        control_freq=10,
-        horizon=1000,
-        hard_reset=hard_reset,
-        seed=seed,
-        **kwargs,
-    )
-    env.reset()
-    return env
-
-
-@pytest.fixture(scope="module")
-def lift_pair():
-    """A stock and a fast Lift run of the same 150 actions from the same seeded start."""
-    actions = random_actions(STEPS, seed=1)
-    stock = make_env("Lift")
+def run_stock_and_fast(make_env, task: str, actions, **kwargs):
+    """The same actions from the same seeded start, with robosuite's ``env.step`` and with the
+    compiled step: ``(stock env, fast env, its FastController)``."""
+    stock = make_env(task, **kwargs)
     for action in actions:
         stock.step(action)
-    env = make_env("Lift")
+    env = make_env(task, **kwargs)
     fast = FastController(env)
     for action in actions:
         fast.step(action)
     return stock, env, fast
+
+
+@pytest.fixture(scope="module")
+def lift_pair(make_robosuite_env):
+    """A stock and a fast Lift run of the same 150 actions from the same seeded start."""
+    return run_stock_and_fast(make_robosuite_env, "Lift", random_actions(STEPS, seed=1))
 
 
 def test_lift_matches_robosuite_over_150_steps(lift_pair):
@@ -70,28 +51,15 @@ def test_lift_matches_robosuite_over_150_steps(lift_pair):
     assert env.sim.data.time == stock.sim.data.time
 
 
-def test_stack_matches_robosuite_over_150_steps():
-    actions = random_actions(STEPS, seed=2)
-    stock = make_env("Stack")
-    for action in actions:
-        stock.step(action)
-    env = make_env("Stack")
-    fast = FastController(env)
-    for action in actions:
-        fast.step(action)
+def test_stack_matches_robosuite_over_150_steps(make_robosuite_env):
+    stock, env, _ = run_stock_and_fast(make_robosuite_env, "Stack", random_actions(STEPS, seed=2))
     assert np.abs(env.sim.data.qpos - stock.sim.data.qpos).max() < TOLERANCE
 
 
-def test_without_lite_physics_matches_robosuite():
+def test_without_lite_physics_matches_robosuite(make_robosuite_env):
     """lite_physics=False: robosuite's mj_forward (env and controller update) and mj_step per substep."""
     actions = random_actions(40, seed=5)
-    stock = make_env("Lift", lite_physics=False)
-    for action in actions:
-        stock.step(action)
-    env = make_env("Lift", lite_physics=False)
-    fast = FastController(env)
-    for action in actions:
-        fast.step(action)
+    stock, env, _ = run_stock_and_fast(make_robosuite_env, "Lift", actions, lite_physics=False)
     assert np.abs(env.sim.data.qpos - stock.sim.data.qpos).max() < TOLERANCE
 
 
@@ -135,23 +103,19 @@ def test_refresh_observations_equals_robosuites(lift_pair):
         np.testing.assert_array_equal(observations[key], current[key], err_msg=key)
 
 
-def test_mixing_with_env_step_and_fast_false():
+def test_mixing_with_env_step(make_robosuite_env):
     actions = random_actions(40, seed=3)
-    stock = make_env("Lift")
+    stock = make_robosuite_env("Lift")
     for action in actions:
         stock.step(action)
-    env = make_env("Lift")
+    env = make_robosuite_env("Lift")
     fast = FastController(env)
-    slow = FastController(env, fast=False)
     for index, action in enumerate(actions):
         if index % 10 < 5:
             fast.step(action)
         else:
             fast.refresh_observations()
-            if index % 2:
-                env.step(action)
-            else:
-                slow.step(action)
+            env.step(action)
     assert env.timestep == stock.timestep
     assert np.abs(env.sim.data.qpos - stock.sim.data.qpos).max() < TOLERANCE
     fast.refresh_observations()
@@ -161,10 +125,10 @@ def test_mixing_with_env_step_and_fast_false():
 
 
 @pytest.mark.parametrize("hard_reset", [False, True])
-def test_reset_then_step(hard_reset):
+def test_reset_then_step(make_robosuite_env, hard_reset):
     actions = random_actions(50, seed=4)
-    stock = make_env("Lift", hard_reset=hard_reset)
-    env = make_env("Lift", hard_reset=hard_reset)
+    stock = make_robosuite_env("Lift", hard_reset=hard_reset)
+    env = make_robosuite_env("Lift", hard_reset=hard_reset)
     fast = FastController(env)
     for action in actions[:20]:
         stock.step(action)
@@ -185,8 +149,8 @@ def test_reset_then_step(hard_reset):
     )
 
 
-def test_step_raises_like_robosuite():
-    env = make_env("Lift")
+def test_step_raises_like_robosuite(make_robosuite_env):
+    env = make_robosuite_env("Lift")
     fast = FastController(env)
     with pytest.raises(ValueError, match="shape"):
         fast.step(np.zeros(6))
@@ -195,18 +159,11 @@ def test_step_raises_like_robosuite():
         fast.step(random_actions(1, seed=0)[0])
 
 
-def test_rejects_unsupported_controllers():
-    import robosuite
+def test_rejects_unsupported_controllers(make_robosuite_env):
     from robosuite.controllers import load_composite_controller_config
 
-    env = robosuite.make(
-        "Lift",
-        robots="Panda",
-        controller_configs=load_composite_controller_config(controller="BASIC"),  # delta, base frame
-        has_renderer=False,
-        has_offscreen_renderer=False,
-        use_camera_obs=False,
-    )
+    basic = load_composite_controller_config(controller="BASIC")  # delta, base frame
+    env = make_robosuite_env("Lift", controller_configs=basic)
     with pytest.raises(ValueError, match="absolute"):
         FastController(env)
 
@@ -217,16 +174,14 @@ def test_kernel_compiles_once_and_loads_from_cache(lift_pair):
     assert len(kernels.osc_control_step.signatures) == 1
     script = textwrap.dedent(
         """
-        import sys
-        sys.path.insert(0, {tests!r})
-        from test_fast_control import make_env, random_actions
         from hytl_envs.simulation import FastController, kernels
-        fast = FastController(make_env("Lift"))
-        fast.step(random_actions(1, seed=0)[0])
+        from hytl_envs.simulation.fast_control import random_osc_actions, stock_robosuite_env
+        fast = FastController(stock_robosuite_env("Lift"))
+        fast.step(random_osc_actions(1, seed=0)[0])
         stats = kernels.osc_control_step.stats
         print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
         """
-    ).format(tests=str(Path(__file__).parent))
+    )
     result = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=120
     )
