@@ -1,8 +1,8 @@
 """Evaluation metrics of the paper: task-sketch compositionality and learning-curve summaries.
 
 The compositionality score follows MAPLE's idea (how reusable the learned primitive sequence
-is across episodes). Its exact definition is not published; this is the reconstruction
-documented in ``shared/spec/method.md``:
+is across episodes). Its exact definition is not published; this package reconstructs it
+as follows:
 
 * the **task sketch** of an evaluation episode is the sequence of primitive names it called,
   cut after the call at which the episode first succeeded;

@@ -43,8 +43,8 @@ from pathlib import Path
 import numpy as np
 
 from hytl_envs.registration import ENV_IDS, MAX_TASK_REWARD
+from hytl_sb3.runs import RunFolder
 
-EVALUATIONS = "evaluations.csv"
 #: Low-level steps per run by default: the issue's budgets (Lift 100k, Stack 300k) and what a
 #: few hours of two CPU cores allow for the other three.
 DEFAULT_STEPS = {
@@ -66,7 +66,7 @@ def train_command(
 ) -> list[str]:
     """The hytl-train command that starts or continues one run."""
     common = ["--threads", "1", "--no-progress"]
-    if (run_dir / "config.json").is_file():
+    if RunFolder(run_dir).is_run():
         return [
             sys.executable,
             "-m",
@@ -88,10 +88,9 @@ def train_command(
 
 def finished(run_dir: Path, steps: int) -> bool:
     """The run has its final model and its last evaluation at or beyond ``steps``."""
-    rows = read_rows(run_dir / EVALUATIONS)
-    return (
-        (run_dir / "final_model.zip").is_file() and bool(rows) and float(rows[-1]["low_level_steps"]) >= steps
-    )
+    run = RunFolder(run_dir)
+    rows = read_rows(run.evaluations_file)
+    return run.final_model.is_file() and bool(rows) and float(rows[-1]["low_level_steps"]) >= steps
 
 
 def train_one(task: str, algo: str, seed: int, steps: int, args: argparse.Namespace) -> str:
@@ -120,7 +119,8 @@ def read_rows(path: Path) -> list[dict[str, str]]:
 def training_seconds(run_dir: Path) -> float:
     """Wall-clock seconds of a run's training, summed over its sessions (SB3's time_elapsed)."""
     total = 0.0
-    for progress in sorted((run_dir / "logs").glob("session_*/progress.csv")):
+    for session in RunFolder(run_dir).session_dirs():
+        progress = session / "progress.csv"
         elapsed = [
             float(row["time/time_elapsed"]) for row in read_rows(progress) if row.get("time/time_elapsed")
         ]
@@ -135,7 +135,7 @@ def first_at(steps: np.ndarray, success: np.ndarray, level: float) -> str:
 
 def report(args: argparse.Namespace) -> None:
     """Copy the evaluations, draw the figure and write the table of every run under ``--out``."""
-    from hytl_sb3.plots import plot_curve_grid
+    from hytl_sb3.analysis.plots import plot_curve_grid
 
     args.docs.mkdir(parents=True, exist_ok=True)
     success: dict[str, dict[str, list]] = {}
@@ -154,11 +154,13 @@ def report(args: argparse.Namespace) -> None:
         for algo, run_dirs in labels.items():
             runs = []
             for seed, run_dir in run_dirs:
-                rows = read_rows(run_dir / EVALUATIONS)
+                rows = read_rows(RunFolder(run_dir).evaluations_file)
                 if not rows:
                     continue
                 runs.append((seed, rows, training_seconds(run_dir)))
-                shutil.copyfile(run_dir / EVALUATIONS, args.docs / f"{task}-{algo}-seed{seed}.csv")
+                shutil.copyfile(
+                    RunFolder(run_dir).evaluations_file, args.docs / f"{task}-{algo}-seed{seed}.csv"
+                )
             if not runs:
                 continue
             for _, rows, _ in runs:

@@ -1,4 +1,4 @@
-"""Profile one ``hytl-train`` epoch: time in the env, in gradient steps, and elsewhere (issue 7).
+"""Profile one ``hytl-train`` epoch: time in the env, in gradient steps, and elsewhere.
 
 MAPLE's epoch is 3000 low-level steps of env interaction and the gradient steps that come with
 them (one per primitive call with the presets). This runs exactly that through the

@@ -25,14 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from hytl_sb3.cli.common import (
-    UsageError,
-    console_entry,
-    make_vec_env,
-    model_path,
-    preset_from_json,
-    read_run_config,
-)
+from hytl_sb3.cli.common import UsageError, console_entry
+from hytl_sb3.runs import RunFolder
 
 #: Episodes of an evaluation start from seeds no training or periodic evaluation used.
 FRESH_SEED_OFFSET = 1_000_000
@@ -90,12 +84,16 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.video is not None:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is imported
-    from hytl_sb3.evaluation import evaluate
+    from hytl_sb3.analysis.plots import plot_action_sketches
     from hytl_sb3.hybrid_sac import HybridSAC
-    from hytl_sb3.plots import plot_action_sketches
+    from hytl_sb3.runs.checkpoints import model_file
+    from hytl_sb3.runs.envs import make_vec_env
+    from hytl_sb3.runs.evaluation import evaluate
+    from hytl_sb3.runs.options import preset_from_json
 
-    config = read_run_config(args.run_dir)
-    path = model_path(args.run_dir, args.checkpoint)
+    run_folder = RunFolder(args.run_dir)
+    config = run_folder.read_config()
+    path = model_file(run_folder, args.checkpoint)
     preset = preset_from_json(config["preset"])
     env_kwargs = dict(config.get("env_kwargs", {}))
     if args.video is not None:

@@ -19,16 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch as th
 
-from hytl_sb3.cli.common import (
-    UsageError,
-    console_entry,
-    make_vec_env,
-    model_path,
-    preset_from_json,
-    read_run_config,
-)
+from hytl_sb3.analysis.attcat import explain_model
+from hytl_sb3.cli.common import UsageError, console_entry
+from hytl_sb3.runs import RunFolder
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,55 +39,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def explain_model(model: Any, observation: dict[str, np.ndarray]) -> tuple[np.ndarray, list[str], str]:
-    """AttCAT scores ``(layers, tokens)`` of one observation, the token names and the chosen primitive."""
-    from hytl_sb3.attcat import attcat
-    from hytl_sb3.hybrid_sac.hybrid_sac import WAYPOINT_KEY
-
-    policy = model.policy
-    encoder = getattr(policy.features_extractor, "ltl_encoder", None)
-    if encoder is None or not hasattr(encoder, "blocks"):
-        raise UsageError("hytl-explain needs a run with the LTL Transformer (presets hytl, traps-tf-ltl)")
-    observation = {key: np.asarray(value)[None] for key, value in observation.items()}
-    if model.use_waypoints and WAYPOINT_KEY not in observation:
-        _, state = model.predict(observation, deterministic=True)
-        plans, index = state
-        observation[WAYPOINT_KEY] = plans[np.arange(len(index)), index].astype(np.float32)
-    tensors, _ = policy.obs_to_tensor(observation)
-    policy.set_training_mode(False)
-    features = policy.extract_features(tensors, policy.features_extractor)
-    logits = policy.actor.primitive_head(policy.actor.trunk(features))
-    logits = logits.masked_fill(~policy.actor.allowed_mask, float("-inf"))
-    chosen = int(logits.argmax(dim=-1)[0])
-
-    def target() -> th.Tensor:
-        features = policy.extract_features(tensors, policy.features_extractor)
-        return policy.actor.primitive_head(policy.actor.trunk(features))[0, chosen]
-
-    scores, pad_mask = attcat(encoder, target)
-    keep = ~pad_mask[0]
-    names = tuple(model.env.get_attr("primitive_names", indices=[0])[0])
-    vocabulary = model.env.get_attr("vocabulary", indices=[0])[0]
-    tokens = [vocabulary.tokens[int(token)] for token in observation["ltl"][0][keep]]
-    return scores[:, 0, keep], tokens, names[chosen]
-
-
 def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run ``hytl-explain``; returns the scores it prints and draws."""
+    from hytl_sb3.analysis.plots import plot_attcat_heatmaps
     from hytl_sb3.hybrid_sac import HybridSAC
-    from hytl_sb3.plots import plot_attcat_heatmaps
+    from hytl_sb3.runs.checkpoints import model_file
+    from hytl_sb3.runs.envs import make_vec_env
+    from hytl_sb3.runs.options import preset_from_json
 
     args = build_parser().parse_args(argv)
-    config = read_run_config(args.run_dir)
+    run_folder = RunFolder(args.run_dir)
+    config = run_folder.read_config()
     preset = preset_from_json(config["preset"])
     if preset.ltl_encoder != "transformer":
         raise UsageError(
             f"run {args.run_dir} uses preset {config['algo']!r} without the LTL Transformer; "
             "hytl-explain explains the presets hytl and traps-tf-ltl"
         )
-    models = {"final": model_path(args.run_dir, args.checkpoint)}
+    models = {"final": model_file(run_folder, args.checkpoint)}
     if args.early_checkpoint is not None:
-        models = {"early": model_path(args.run_dir, args.early_checkpoint), **models}
+        models = {"early": model_file(run_folder, args.early_checkpoint), **models}
     env = make_vec_env(config["env_id"], preset, 1, None, config.get("env_kwargs", {}), "dummy")
     results: dict[str, Any] = {}
     try:

@@ -32,27 +32,21 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-from hytl_sb3.cli.common import UsageError, check_env_id, check_preset
-from hytl_sb3.cli.train import RESERVED_FIELDS, RUN_OPTIONS
 from hytl_sb3.config import apply_overrides, coerce, field_types, load_config_file
-from hytl_sb3.presets import PROFILES, MethodPreset
+from hytl_sb3.runs import RunError, RunFolder, RunOptions
+from hytl_sb3.runs.options import check_env_id, check_preset, preset_field_names
 
-#: Types of the hytl-train options a sweep table may set (``env``/``algo``/``seed`` come from the grid).
-TRIAL_OPTION_TYPES: dict[str, Any] = {
-    "profile": Literal[tuple(PROFILES)],
-    "steps": int,
-    "n_envs": int,
-    "eval_every": int,
-    "eval_episodes": int,
-    "checkpoint_every": int,
-    "keep_checkpoints": int,
-    "vec_env": Literal["auto", "dummy", "subproc"],
-    "env_kwargs": dict,
-}
+#: The run options that come from the grid (methods × tasks × seeds), never from a table.
 GRID_OPTIONS = ("env", "algo", "seed")
-assert set(TRIAL_OPTION_TYPES) | set(GRID_OPTIONS) == set(RUN_OPTIONS)
+#: Types of the run options a sweep table may set: every other :class:`~hytl_sb3.runs.RunOptions`
+#: field (``steps`` is an integer here: a trial without one is refused).
+TRIAL_OPTION_TYPES: dict[str, Any] = {
+    name: int if name == "steps" else annotation
+    for name, annotation in RunOptions.types().items()
+    if name not in GRID_OPTIONS
+}
 
 #: Options and preset fields counted in steps, scaled by ``--budget-fraction``. ``learning_starts``
 #: and ``entropy_switch_steps`` count primitive calls and gradient steps, but both are fixed
@@ -139,29 +133,37 @@ class Trial:
     def steps(self) -> int:
         return int(self.options["steps"])
 
-    def run_dir(self, sweep_dir: str | Path) -> Path:
-        return Path(sweep_dir) / self.task / self.method / f"seed_{self.seed}"
+    def run_folder(self, sweep_dir: str | Path) -> RunFolder:
+        """The trial's run folder, ``SWEEP_DIR/TASK/METHOD/seed_S``."""
+        return RunFolder(Path(sweep_dir) / self.task / self.method / f"seed_{self.seed}")
+
+    def run_options(self) -> tuple[RunOptions, dict[str, Any]]:
+        """The trial's run options and its preset overrides."""
+        names = set(TRIAL_OPTION_TYPES)
+        run = {key: value for key, value in self.options.items() if key in names}
+        overrides = {key: value for key, value in self.options.items() if key not in names}
+        options = RunOptions.from_mapping(
+            {"env": self.task, "algo": self.method, "seed": self.seed, **run}, where=self.name
+        )
+        return options, overrides
 
 
 def _valid_keys() -> list[str]:
-    preset_fields = set(field_types(MethodPreset)) - set(RESERVED_FIELDS)
-    return sorted(set(TRIAL_OPTION_TYPES) | preset_fields)
+    return sorted(set(TRIAL_OPTION_TYPES) | set(preset_field_names()))
 
 
 def check_trial_options(options: Mapping[str, Any], method: str, where: str) -> dict[str, Any]:
     """Validate a table of hytl-train options and preset fields as ``hytl-train --config`` would.
 
-    :raises UsageError: naming the table, the bad key or value, and listing the valid keys.
+    :raises RunError: naming the table, the bad key or value, and listing the valid keys.
     """
     from_grid = sorted(set(options) & set(GRID_OPTIONS))
     if from_grid:
-        raise UsageError(
-            f"{where}: {', '.join(from_grid)} come(s) from methods/tasks/seeds, not from a table"
-        )
+        raise RunError(f"{where}: {', '.join(from_grid)} come(s) from methods/tasks/seeds, not from a table")
     valid = _valid_keys()
     unknown = sorted(set(options) - set(valid))
     if unknown:
-        raise UsageError(f"{where}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(valid)}")
+        raise RunError(f"{where}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(valid)}")
     checked: dict[str, Any] = {}
     preset_overrides = {key: value for key, value in options.items() if key not in TRIAL_OPTION_TYPES}
     try:
@@ -170,32 +172,32 @@ def check_trial_options(options: Mapping[str, Any], method: str, where: str) -> 
                 checked[key] = coerce(value, TRIAL_OPTION_TYPES[key], key)
         apply_overrides(check_preset(method), preset_overrides)
     except ValueError as error:
-        raise UsageError(f"{where}: {error}") from error
+        raise RunError(f"{where}: {error}") from error
     return {**checked, **preset_overrides}
 
 
 def load_sweep_config(path: str | Path) -> SweepConfig:
     """Read and validate a sweep file (see the module docstring).
 
-    :raises UsageError: for a missing file, an unknown key, method or task, or a bad value.
+    :raises RunError: for a missing file, an unknown key, method or task, or a bad value.
     """
     try:
         values = load_config_file(path)
     except ValueError as error:
-        raise UsageError(str(error)) from error
+        raise RunError(str(error)) from error
     types = field_types(SweepConfig)
     unknown = sorted(set(values) - set(types))
     if unknown:
-        raise UsageError(f"{path}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(types)}")
+        raise RunError(f"{path}: unknown key(s) {', '.join(unknown)}; valid keys: {', '.join(types)}")
     missing = [name for name in ("methods", "tasks", "seeds") if name not in values]
     if missing:
-        raise UsageError(f"{path}: {', '.join(missing)} missing (a sweep needs methods, tasks and seeds)")
+        raise RunError(f"{path}: {', '.join(missing)} missing (a sweep needs methods, tasks and seeds)")
     if isinstance(values["seeds"], int) and not isinstance(values["seeds"], bool):
         values["seeds"] = list(range(values["seeds"]))
     try:
         config = SweepConfig(**{name: coerce(value, types[name], name) for name, value in values.items()})
     except ValueError as error:
-        raise UsageError(f"{path}: {error}") from error
+        raise RunError(f"{path}: {error}") from error
     for method in config.methods:
         check_preset(method)
     for task in config.tasks:
@@ -203,25 +205,25 @@ def load_sweep_config(path: str | Path) -> SweepConfig:
     for table, names in (("task", config.tasks), ("method", config.methods)):
         for name, options in getattr(config, table).items():
             if name not in names:
-                raise UsageError(
+                raise RunError(
                     f"{path}: [{table}.{name!r}] names no {table} of the grid ({', '.join(names)})"
                 )
             if not isinstance(options, dict):
-                raise UsageError(f"{path}: [{table}.{name!r}] must be a table of options")
+                raise RunError(f"{path}: [{table}.{name!r}] must be a table of options")
     if not (config.methods and config.tasks and config.seeds):
-        raise UsageError(f"{path}: methods, tasks and seeds must each name at least one")
+        raise RunError(f"{path}: methods, tasks and seeds must each name at least one")
     if len(set(config.seeds)) != len(config.seeds):
-        raise UsageError(f"{path}: seeds repeat: {list(config.seeds)}")
+        raise RunError(f"{path}: seeds repeat: {list(config.seeds)}")
     return config
 
 
 def expand(config: SweepConfig, budget_fraction: float = 1.0, where: str = "sweep") -> list[Trial]:
     """The grid's trials, task-major, each with its merged and validated options.
 
-    :raises UsageError: for a table that fails validation or a trial without ``steps``.
+    :raises RunError: for a table that fails validation or a trial without ``steps``.
     """
     if not 0 < budget_fraction <= 1:
-        raise UsageError(f"--budget-fraction must be in (0, 1], got {budget_fraction}")
+        raise RunError(f"--budget-fraction must be in (0, 1], got {budget_fraction}")
     trials = []
     for task in config.tasks:
         for method in config.methods:
@@ -229,7 +231,7 @@ def expand(config: SweepConfig, budget_fraction: float = 1.0, where: str = "swee
             label = f"{where}: trial {task}/{method}"
             options = check_trial_options(options, method, label)
             if "steps" not in options:
-                raise UsageError(f"{label} has no steps: set steps in [train] or its [task.*]/[method.*]")
+                raise RunError(f"{label} has no steps: set steps in [train] or its [task.*]/[method.*]")
             if budget_fraction != 1.0:  # the preset's own warm-up and entropy switch shrink too
                 preset = check_preset(method)
                 for key in SCALED_BY_BUDGET[1:]:

@@ -8,10 +8,8 @@ spent; the evaluation, checkpoint and progress callbacks are driven by its count
 
 from __future__ import annotations
 
-import csv
 import time
 from collections import deque
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,8 +17,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm.auto import tqdm
 
-from hytl_sb3.checkpoints import save_checkpoint
-from hytl_sb3.evaluation import evaluate
+from hytl_sb3.runs.checkpoints import save_checkpoint
+from hytl_sb3.runs.evaluation import evaluate
+from hytl_sb3.runs.folder import Checkpoint, RunFolder
 
 
 def store_pending_transition(callback: BaseCallback) -> None:
@@ -151,13 +150,13 @@ class PeriodicEvaluation(_EveryLowLevelSteps):
         interval: int,
         eval_env: VecEnv,
         episodes: int,
-        csv_path: str | Path,
+        run: RunFolder,
         seed: int = 10_000,
     ) -> None:
         super().__init__(counter, interval)
         self.eval_env = eval_env
         self.episodes = episodes
-        self.csv_path = Path(csv_path)
+        self.run = run
         self.seed = seed
         self.last_summary: dict[str, float] | None = None
 
@@ -177,28 +176,21 @@ class PeriodicEvaluation(_EveryLowLevelSteps):
             "primitive_calls": self.counter.primitive_calls,
             **{key: summary[key] for key in self.FIELDS[2:]},
         }
-        new_file = not self.csv_path.exists()
-        with self.csv_path.open("a", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=self.FIELDS)
-            if new_file:
-                writer.writeheader()
-            writer.writerow(row)
+        self.run.append_evaluation(row, self.FIELDS)
 
 
 class PeriodicCheckpoint(_EveryLowLevelSteps):
     """An atomic checkpoint (model, replay buffer, counters) every ``interval`` low-level steps."""
 
-    def __init__(
-        self, counter: LowLevelStepCounter, interval: int, run_dir: str | Path, keep: int = 2
-    ) -> None:
+    def __init__(self, counter: LowLevelStepCounter, interval: int, run: RunFolder, keep: int = 2) -> None:
         super().__init__(counter, interval)
-        self.run_dir = Path(run_dir)
+        self.run = run
         self.keep = keep
 
-    def save(self) -> Path:
+    def save(self) -> Checkpoint:
         return save_checkpoint(
             self.model,
-            self.run_dir,
+            self.run,
             self.counter.low_level_steps,
             {"counters": self.counter.state(), "num_timesteps": self.model.num_timesteps},
             keep=self.keep,

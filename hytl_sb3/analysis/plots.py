@@ -60,10 +60,15 @@ def plot_action_sketches(
         bbox_to_anchor=(1.0, 1.0),
         frameon=False,
     )
+    return _save(figure, path)
+
+
+def _save(figure: plt.Figure, path: str | Path) -> Path:
+    """Lay out, write and close a figure."""
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
-    return path
+    return Path(path)
 
 
 def mean_and_std_on_grid(
@@ -135,10 +140,7 @@ def plot_curve_grid(
             axes.grid(alpha=0.3)
             if axes.get_lines():
                 axes.legend(fontsize="small")
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return _save(figure, path)
 
 
 def _on_common_grid(

@@ -10,6 +10,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
+from hytl_sb3.analysis.plots import plot_action_sketches, plot_attcat_heatmaps, plot_learning_curves
 from hytl_sb3.config import apply_overrides, load_config_file, parse_overrides
 from hytl_sb3.metrics import (
     compositionality_score,
@@ -18,7 +19,6 @@ from hytl_sb3.metrics import (
     sketch_similarity,
     steps_to_fraction_of_final,
 )
-from hytl_sb3.plots import plot_action_sketches, plot_attcat_heatmaps, plot_learning_curves
 
 
 def test_levenshtein_counts_edits_and_never_matches_atomic() -> None:

@@ -14,9 +14,9 @@ from pathlib import Path
 import matplotlib.image
 import pytest
 
-from hytl_sb3.checkpoints import latest_checkpoint, read_state
 from hytl_sb3.cli import evaluate, explain, plot
 from hytl_sb3.cli.train import train
+from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
 
 #: Small networks and budgets: the tests check the plumbing, not learning.
 TINY = [
@@ -144,11 +144,11 @@ def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path) -> Non
     assert resumed_state["num_timesteps"] == interrupted_state["num_timesteps"] + (
         resumed["primitive_calls"] - interrupted["primitive_calls"]
     )
-    from hytl_sb3.checkpoints import load_replay_buffer
     from hytl_sb3.hybrid_sac import HybridSAC
+    from hytl_sb3.runs.checkpoints import load_replay_buffer
 
-    final = HybridSAC.load(latest_checkpoint(out) / "model.zip")
-    load_replay_buffer(final, latest_checkpoint(out) / "replay_buffer.pkl")
+    final = HybridSAC.load(latest_checkpoint(out).model)
+    load_replay_buffer(final, latest_checkpoint(out).replay_buffer)
     assert final.replay_buffer.size() == resumed["primitive_calls"]
     assert resumed["low_level_steps"] >= budget
     assert resumed["primitive_calls"] > interrupted["primitive_calls"]
@@ -249,14 +249,16 @@ def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
 
     (tmp_path / "run.toml").write_text("steps = 500\nseed = 4\nbatch_size = 64\nnet_arch = [32, 32]\n")
     (tmp_path / "run.yaml").write_text("algo: maple\nlearning_rate: 0.001\n")
-    options, _ = resolve(["--env", "HyTL-Lift-v0", "--algo", "hytl", "--config", str(tmp_path / "run.toml")])
-    assert (options["steps"], options["seed"]) == (500, 4)
-    assert options["preset_overrides"] == {"batch_size": 64, "net_arch": [32, 32]}
-    options, _ = resolve(
+    options, overrides, _ = resolve(
+        ["--env", "HyTL-Lift-v0", "--algo", "hytl", "--config", str(tmp_path / "run.toml")]
+    )
+    assert (options.steps, options.seed) == (500, 4)
+    assert overrides == {"batch_size": 64, "net_arch": [32, 32]}
+    options, overrides, _ = resolve(
         ["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "run.yaml"), "--learning-rate", "0.01"]
     )
-    assert options["algo"] == "maple"
-    assert options["preset_overrides"] == {"learning_rate": "0.01"}  # the command line wins
+    assert options.algo == "maple"
+    assert overrides == {"learning_rate": "0.01"}  # the command line wins
     (tmp_path / "bad.yaml").write_text("batch_sise: 64\n")
     with pytest.raises(UsageError, match=r"unknown option.*--batch-sise.*valid options:.*--batch-size"):
         resolve(["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "bad.yaml")])
@@ -293,11 +295,11 @@ def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path) -> Non
 
 def test_resume_refuses_configuration_changes_and_drops_later_evaluations(tmp_path: Path) -> None:
     from hytl_sb3.cli.common import UsageError
-    from hytl_sb3.cli.train import train, truncate_evaluations
+    from hytl_sb3.runs import RunFolder
 
     with pytest.raises(UsageError, match=r"drop --seed, --batch-size"):
         train(["--resume", str(tmp_path), "--seed", "2", "--batch-size", "64"])
     evaluations = tmp_path / "evaluations.csv"
     evaluations.write_text("low_level_steps,success_rate\n100,0.0\n200,0.5\n300,1.0\n")
-    truncate_evaluations(evaluations, 200)
+    RunFolder(tmp_path).truncate_evaluations(200)
     assert evaluations.read_text().splitlines() == ["low_level_steps,success_rate", "100,0.0", "200,0.5"]

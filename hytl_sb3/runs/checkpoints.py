@@ -1,13 +1,6 @@
 """Atomic training checkpoints: model, replay buffer and counters, never half-written.
 
-Layout under a run folder::
-
-    RUN_DIR/checkpoints/step_000012000/model.zip
-                                      /replay_buffer.pkl
-                                      /state.json      (counters, schedules, format tag)
-    RUN_DIR/checkpoints/latest.json                    (name of the newest complete checkpoint)
-
-A checkpoint is written into a temporary folder that is renamed into place only when every
+Where each file lies is :class:`~hytl_sb3.runs.folder.RunFolder`'s business. A checkpoint is written into a temporary folder that is renamed into place only when every
 file is complete, and ``latest.json`` is replaced atomically afterwards, so an interruption at
 any moment leaves the previous checkpoint intact and pointed to.
 """
@@ -28,20 +21,14 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from hytl_sb3.runs.folder import Checkpoint, RunError, RunFolder, write_json_atomic
+
 #: Tag written into every checkpoint's state.json; anything else is a foreign checkpoint.
 CHECKPOINT_FORMAT = "hytl-checkpoint/1"
-LATEST = "latest.json"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(RunError):
     """A checkpoint is missing, corrupt, or was not written by this tool."""
-
-
-def write_json_atomic(path: Path, payload: Any) -> None:
-    """Write JSON next to ``path`` and rename it into place (atomic on POSIX)."""
-    temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str))
-    os.replace(temporary, path)
 
 
 _BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
@@ -90,75 +77,76 @@ def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
 
 
 def save_checkpoint(
-    model: BaseAlgorithm, run_dir: str | Path, low_level_steps: int, state: dict[str, Any], keep: int = 2
-) -> Path:
+    model: BaseAlgorithm,
+    run: RunFolder | str | Path,
+    low_level_steps: int,
+    state: dict[str, Any],
+    keep: int = 2,
+) -> Checkpoint:
     """Write a complete checkpoint for ``low_level_steps`` and point ``latest.json`` at it.
 
     :param model: the algorithm (its replay buffer is saved too when it has one)
-    :param run_dir: the run folder
+    :param run: the run folder
     :param low_level_steps: the step count the checkpoint is named after
     :param state: counters and schedules to restore on resume (JSON-serialisable)
     :param keep: how many of the newest checkpoints to keep (older ones are deleted)
-    :return: the checkpoint's folder
+    :return: the checkpoint
     """
-    root = Path(run_dir) / "checkpoints"
-    root.mkdir(parents=True, exist_ok=True)
-    name = f"step_{low_level_steps:09d}"
-    final = root / name
-    pointer = root / LATEST
-    if final.is_dir() and pointer.is_file() and json.loads(pointer.read_text()).get("checkpoint") == name:
+    run = RunFolder(run) if not isinstance(run, RunFolder) else run
+    run.checkpoints_dir.mkdir(parents=True, exist_ok=True)
+    final = run.checkpoint(low_level_steps)
+    if final.path.is_dir() and run.latest_name() == final.name:
         # No env step since this checkpoint (e.g. the periodic one at the budget, then the final
         # one): the model is the same, and deleting the folder latest.json points to is unsafe.
         return final
-    staging = root / f".{name}.partial"
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir()
-    model.save(staging / "model.zip")
+    staging = run.staging_checkpoint(low_level_steps)
+    shutil.rmtree(staging.path, ignore_errors=True)
+    staging.path.mkdir()
+    model.save(staging.model)
     if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
-        save_replay_buffer(model.replay_buffer, staging / "replay_buffer.pkl")
-    (staging / "state.json").write_text(
+        save_replay_buffer(model.replay_buffer, staging.replay_buffer)
+    staging.state.write_text(
         json.dumps(
             {"format": CHECKPOINT_FORMAT, "low_level_steps": low_level_steps, **state}, indent=2, default=str
         )
     )
-    shutil.rmtree(final, ignore_errors=True)
-    os.replace(staging, final)
-    write_json_atomic(root / LATEST, {"checkpoint": name})
-    for old in sorted(path for path in root.glob("step_*") if path.is_dir())[:-keep]:
-        shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(final.path, ignore_errors=True)
+    os.replace(staging.path, final.path)
+    write_json_atomic(run.latest_pointer, {"checkpoint": final.name})
+    for old in run.checkpoints()[:-keep]:
+        shutil.rmtree(old.path, ignore_errors=True)
     return final
 
 
-def latest_checkpoint(run_dir: str | Path) -> Path:
-    """The folder of the newest complete checkpoint of a run.
+def latest_checkpoint(run: RunFolder | str | Path) -> Checkpoint:
+    """The newest complete checkpoint of a run.
 
     :raises CheckpointError: if the run has none, or ``latest.json`` is damaged.
     """
-    root = Path(run_dir) / "checkpoints"
-    pointer = root / LATEST
+    run = RunFolder(run) if not isinstance(run, RunFolder) else run
+    pointer = run.latest_pointer
     if not pointer.is_file():
-        raise CheckpointError(f"{str(run_dir)!r} has no checkpoint (no {pointer})")
+        raise CheckpointError(f"{str(run.path)!r} has no checkpoint (no {pointer})")
     try:
         name = json.loads(pointer.read_text())["checkpoint"]
-        return validate_checkpoint(root / name)
+        return validate_checkpoint(run.checkpoints_dir / name)
     except (json.JSONDecodeError, KeyError, TypeError, CheckpointError) as error:
         # A damaged pointer or checkpoint: fall back to the newest complete one, if any.
-        for folder in sorted((path for path in root.glob("step_*") if path.is_dir()), reverse=True):
+        for candidate in reversed(run.checkpoints()):
             try:
-                return validate_checkpoint(folder)
+                return validate_checkpoint(candidate.path)
             except CheckpointError:
                 continue
         raise CheckpointError(f"{pointer} is corrupt and no complete checkpoint remains: {error}") from error
 
 
-def validate_checkpoint(folder: str | Path) -> Path:
-    """Check that ``folder`` is a complete checkpoint written by this tool.
+def validate_checkpoint(folder: str | Path) -> Checkpoint:
+    """The checkpoint in ``folder``, checked to be complete and written by this tool.
 
     :raises CheckpointError: naming what is missing or wrong.
     """
-    folder = Path(folder)
-    state_file = folder / "state.json"
-    model_file = folder / "model.zip"
+    checkpoint = Checkpoint(Path(folder))
+    folder, state_file, model_file = checkpoint.path, checkpoint.state, checkpoint.model
     if not folder.is_dir() or not state_file.is_file() or not model_file.is_file():
         raise CheckpointError(f"{folder} is not a checkpoint: it needs model.zip and state.json")
     try:
@@ -179,9 +167,33 @@ def validate_checkpoint(folder: str | Path) -> Path:
         raise CheckpointError(f"{model_file} is corrupt: {error}") from error
     if damaged is not None:
         raise CheckpointError(f"{model_file} is corrupt: entry {damaged!r} fails its checksum")
-    return folder
+    return checkpoint
 
 
-def read_state(folder: str | Path) -> dict[str, Any]:
+def read_state(checkpoint: Checkpoint | str | Path) -> dict[str, Any]:
     """The counters and schedules saved with a checkpoint."""
-    return json.loads((validate_checkpoint(folder) / "state.json").read_text())
+    path = checkpoint.path if isinstance(checkpoint, Checkpoint) else checkpoint
+    return json.loads(validate_checkpoint(path).state.read_text())
+
+
+def model_file(run: RunFolder, checkpoint: str | None = None) -> Path:
+    """The model file to load from a run: the final model, else the newest checkpoint's.
+
+    :param checkpoint: instead, a checkpoint folder or model file, or a checkpoint's step count
+    :raises RunError: naming the run's checkpoints when the one asked for is not there
+    """
+    if checkpoint is not None:
+        candidate = run.checkpoint(int(checkpoint)).path if checkpoint.isdigit() else Path(checkpoint)
+        if candidate.is_file():
+            return candidate
+        try:
+            return validate_checkpoint(candidate).model
+        except CheckpointError as error:
+            available = [found.name for found in run.checkpoints()]
+            raise RunError(f"{error}; checkpoints of this run: {', '.join(available) or 'none'}") from error
+    if run.final_model.is_file():
+        return run.final_model
+    try:
+        return latest_checkpoint(run).model
+    except CheckpointError as error:
+        raise RunError(f"{run} has neither {run.FINAL_MODEL} nor a checkpoint: {error}") from error

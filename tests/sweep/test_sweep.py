@@ -20,9 +20,9 @@ from typing import Any
 
 import pytest
 
-from hytl_sb3.checkpoints import latest_checkpoint, read_state
 from hytl_sb3.cli import plot
-from hytl_sb3.cli.common import UsageError
+from hytl_sb3.runs import RunError
+from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
 from hytl_sb3.sweep.grid import expand, load_sweep_config
 from hytl_sb3.sweep.trial import FAIL_ONCE_VARIABLE
 
@@ -76,7 +76,7 @@ n_envs = 1
     peg_hytl = trials["HyTL-PegInsertion-v0/hytl/seed_4"]
     assert peg_hytl.steps == 5_000_000 and peg_hytl.options["n_waypoints"] == 4 and peg_hytl.cpus == 2
     assert trials["HyTL-Stack-v0/sac/seed_3"].cpus == 1  # [method.*] wins; CPUs follow n_envs
-    assert peg_hytl.run_dir(tmp_path) == tmp_path / "HyTL-PegInsertion-v0" / "hytl" / "seed_4"
+    assert peg_hytl.run_folder(tmp_path).path == tmp_path / "HyTL-PegInsertion-v0" / "hytl" / "seed_4"
 
     scaled = {trial.name: trial for trial in expand(load_sweep_config(grid), budget_fraction=0.01)}
     stack = scaled["HyTL-Stack-v0/hytl/seed_3"].options
@@ -114,7 +114,7 @@ n_envs = 1
     ],
 )
 def test_bad_sweep_files_fail_naming_the_problem(tmp_path: Path, text: str, fragment: str) -> None:
-    with pytest.raises(UsageError) as error:
+    with pytest.raises(RunError) as error:
         expand(load_sweep_config(_write(tmp_path, text)))
     assert fragment in str(error.value)
 
@@ -235,7 +235,9 @@ def test_injected_crash_is_retried_from_its_checkpoint(story: dict[str, Any]) ->
     out, crashed = story["out"], story["crashed"]
     log = (out / "logs" / f"{crashed.replace('/', '__')}.log").read_text()
     attempts = log.split("=== hytl-sweep: injected crash (SIGKILL)")
-    assert len(attempts) == 2 and "(resumable): " in attempts[1] and "--resume" in attempts[1]
+    assert len(attempts) == 2 and "(resumable): " in attempts[1]
+    resumed = json.loads((out / crashed / "config.json").read_text())["resumed"]
+    assert resumed and resumed[0]["from_low_level_steps"] > 0  # continued from its checkpoint
     assert f"{crashed} finished" in story["resumed_output"]
     assert (out / crashed / "final_model.zip").is_file()
 

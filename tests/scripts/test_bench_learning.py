@@ -9,7 +9,7 @@ from pathlib import Path
 
 import matplotlib.image
 
-SCRIPT = Path(__file__).parents[1] / "scripts" / "bench_learning.py"
+SCRIPT = Path(__file__).parents[2] / "scripts" / "bench_learning.py"
 FIELDS = ["low_level_steps", "primitive_calls", "success_rate", "mean_return", "mean_step_reward"]
 
 

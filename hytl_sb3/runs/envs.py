@@ -1,0 +1,58 @@
+"""The vector envs of a run: flattened, monitored copies of a HyTL task."""
+
+from __future__ import annotations
+
+import functools
+import signal
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+import hytl_envs
+from hytl_sb3.presets import MethodPreset, flatten_env
+from hytl_sb3.runs.folder import RunError
+from hytl_sb3.runs.options import check_env_id
+
+VEC_ENV_KINDS = ("auto", "dummy", "subproc")
+
+
+def _make_flat_env(
+    env_id: str, primitives: tuple[str, ...] | None, env_kwargs: dict[str, Any], ignore_sigint: bool
+) -> gymnasium.Env:
+    if ignore_sigint:
+        # Worker processes leave Ctrl-C to the trainer, which checkpoints and closes them.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    hytl_envs.register_envs()
+    return Monitor(
+        flatten_env(gymnasium.make(env_id, **env_kwargs), primitives), info_keywords=("is_success",)
+    )
+
+
+def make_vec_env(
+    env_id: str,
+    preset: MethodPreset,
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    vec_env: str = "auto",
+) -> VecEnv:
+    """``n_envs`` flattened, monitored copies of a task, in one process or in subprocesses.
+
+    :param env_id: a registered HyTL id (anything else is refused before Gymnasium sees it)
+    :param vec_env: ``"dummy"``, ``"subproc"`` or ``"auto"`` (subprocesses when ``n_envs > 1``)
+    :raises RunError: for an unknown env id or vector env kind
+    """
+    check_env_id(env_id)
+    if vec_env not in VEC_ENV_KINDS:
+        raise RunError(f"unknown --vec-env {vec_env!r}; valid: {', '.join(VEC_ENV_KINDS)}")
+    use_subprocesses = vec_env == "subproc" or (vec_env == "auto" and n_envs > 1)
+    factory: Callable[[], gymnasium.Env] = functools.partial(
+        _make_flat_env, env_id, preset.primitives, dict(env_kwargs or {}), use_subprocesses
+    )
+    env: VecEnv = SubprocVecEnv([factory] * n_envs) if use_subprocesses else DummyVecEnv([factory] * n_envs)
+    if seed is not None:
+        env.seed(seed)
+    return env

@@ -1,0 +1,215 @@
+"""The run folder: the one place that knows where a run keeps each of its files.
+
+A run folder written by ``hytl-train`` (:func:`hytl_sb3.runs.train_run`) holds::
+
+    config.json                     the resolved options and preset, package versions, command line
+    logs/session_K/                 SB3's progress.csv and TensorBoard events of each (resumed) session
+    evaluations.csv                 the periodic deterministic evaluations (low-level steps on the x-axis)
+    checkpoints/step_000012000/     an atomic checkpoint (see hytl_sb3.runs.checkpoints):
+                 .../model.zip          the model
+                 .../replay_buffer.pkl  the filled part of the replay buffer
+                 .../state.json         counters, schedules and the format tag
+    checkpoints/latest.json         the name of the newest complete checkpoint
+    final_model.zip                 the model at the end of training
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class RunError(ValueError):
+    """A run cannot go on as asked: bad options, a foreign or damaged folder, a missing model.
+
+    The command-line tools print it as one line and exit with status 2.
+    """
+
+
+def write_json_atomic(path: Path, payload: Any) -> None:
+    """Write JSON next to ``path`` and rename it into place (atomic on POSIX)."""
+    temporary = path.with_name(f".{path.name}.tmp")
+    temporary.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str))
+    os.replace(temporary, path)
+
+
+def _child(name: str, doc: str) -> property:
+    """A read-only property: the file ``name`` inside the object's ``path``."""
+    return property(lambda self: self.path / name, doc=doc)
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """The files of one checkpoint folder (``RUN_DIR/checkpoints/step_…``)."""
+
+    path: Path
+
+    model = _child("model.zip", "The model (an SB3 zip file).")
+    replay_buffer = _child("replay_buffer.pkl", "The filled part of the replay buffer.")
+    state = _child("state.json", "Counters, schedules and the format tag.")
+
+    @property
+    def name(self) -> str:
+        return self.path.name
+
+
+class RunFolder:
+    """The paths of a run folder, and reading and writing its small files.
+
+    :param path: the run folder (need not exist yet)
+    """
+
+    CONFIG = "config.json"
+    EVALUATIONS = "evaluations.csv"
+    FINAL_MODEL = "final_model.zip"
+    CHECKPOINT_PREFIX = "step_"
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunFolder({str(self.path)!r})"
+
+    def __str__(self) -> str:
+        return str(self.path)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, RunFolder) and other.path == self.path
+
+    def __hash__(self) -> int:
+        return hash(self.path)
+
+    # -- paths -------------------------------------------------------------------------------
+
+    config_file = _child(CONFIG, "The resolved options and preset, versions and command line.")
+    evaluations_file = _child(EVALUATIONS, "The periodic evaluations, one row each.")
+    final_model = _child(FINAL_MODEL, "The model at the end of training.")
+    checkpoints_dir = _child("checkpoints", "The checkpoint folders and ``latest.json``.")
+    latest_pointer = _child("checkpoints/latest.json", "The name of the newest complete checkpoint.")
+    logs_dir = _child("logs", "SB3's logs, one ``session_K`` folder per session.")
+
+    def checkpoint(self, low_level_steps: int) -> Checkpoint:
+        """The checkpoint named after a low-level step count (it may not exist)."""
+        return Checkpoint(self.checkpoints_dir / f"{self.CHECKPOINT_PREFIX}{low_level_steps:09d}")
+
+    def staging_checkpoint(self, low_level_steps: int) -> Checkpoint:
+        """Where a checkpoint is written before it is renamed into place."""
+        final = self.checkpoint(low_level_steps)
+        return Checkpoint(final.path.with_name(f".{final.name}.partial"))
+
+    def checkpoints(self) -> list[Checkpoint]:
+        """Every checkpoint folder, oldest first (complete or not)."""
+        if not self.checkpoints_dir.is_dir():
+            return []
+        folders = sorted(self.checkpoints_dir.glob(f"{self.CHECKPOINT_PREFIX}*"))
+        return [Checkpoint(folder) for folder in folders if folder.is_dir()]
+
+    def latest_name(self) -> str | None:
+        """The checkpoint name ``latest.json`` points to (``None``: none or unreadable)."""
+        try:
+            name = json.loads(self.latest_pointer.read_text())["checkpoint"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        return name if isinstance(name, str) else None
+
+    def session_dirs(self) -> list[Path]:
+        """The log folders of the sessions so far (``logs/session_K``, each with SB3's progress.csv)."""
+        if not self.logs_dir.is_dir():
+            return []
+        return sorted(self.logs_dir.glob("session_*"), key=lambda path: int(path.name.split("_")[-1]))
+
+    def next_session(self) -> tuple[int, Path]:
+        """The number ``K`` of the next session (the sessions before it) and its log folder."""
+        number = len(self.session_dirs())
+        return number, self.logs_dir / f"session_{number}"
+
+    def temporary(self, path: Path) -> Path:
+        """A sibling of ``path`` to write before an atomic rename onto it."""
+        return path.with_name(f".tmp_{path.name}")
+
+    # -- the run's small files ------------------------------------------------------------------
+
+    def is_run(self) -> bool:
+        """Whether the folder holds a run (a ``config.json``)."""
+        return self.config_file.is_file()
+
+    def read_config(self) -> dict[str, Any]:
+        """The ``config.json`` of the run, or a :class:`RunError` saying what is wrong."""
+        if not self.is_run():
+            raise RunError(f"{str(self.path)!r} is not a run folder of hytl-train (no {self.CONFIG})")
+        try:
+            config = json.loads(self.config_file.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise RunError(f"{self.config_file} is corrupt: {error}") from error
+        if not isinstance(config, dict):
+            raise RunError(f"{self.config_file} is corrupt: it holds no table of options")
+        return config
+
+    def write_config(self, config: dict[str, Any]) -> None:
+        write_json_atomic(self.config_file, config)
+
+    def read_evaluations(self) -> dict[str, np.ndarray]:
+        """The columns of ``evaluations.csv`` as float arrays (empty when there is none)."""
+        if not self.evaluations_file.is_file():
+            return {}
+        with self.evaluations_file.open() as handle:
+            rows = list(csv.DictReader(handle))
+        if not rows:
+            return {}
+        return {key: np.array([float(row[key]) for row in rows]) for key in rows[0]}
+
+    def append_evaluation(self, row: dict[str, Any], fields: Sequence[str]) -> None:
+        """Append one row to ``evaluations.csv`` (writing the header first if it is new)."""
+        new_file = not self.evaluations_file.exists()
+        with self.evaluations_file.open("a", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(fields))
+            if new_file:
+                writer.writeheader()
+            writer.writerow(row)
+
+    def truncate_evaluations(self, low_level_steps: int) -> None:
+        """Drop the rows of ``evaluations.csv`` made after ``low_level_steps`` (atomically)."""
+        path = self.evaluations_file
+        if not path.is_file():
+            return
+        with path.open() as handle:
+            rows = list(csv.DictReader(handle))
+            fields = list(rows[0]) if rows else []
+        kept = [row for row in rows if int(float(row["low_level_steps"])) <= low_level_steps]
+        if len(kept) == len(rows):
+            return
+        staging = self.temporary(path)
+        with staging.open("w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(kept)
+        os.replace(staging, path)
+
+    def save_final_model(self, model: Any) -> Path:
+        """Save ``model`` as ``final_model.zip`` (written beside it, then renamed into place)."""
+        staging = self.temporary(self.final_model)
+        model.save(staging)
+        os.replace(staging, self.final_model)
+        return self.final_model
+
+
+def find_runs(paths: Iterable[str | Path]) -> list[RunFolder]:
+    """The run folders among ``paths``: each path that is one, and every run folder below the others.
+
+    Files and folders without runs (a sweep's ``summary.csv``, ``logs/``) are passed over, so
+    ``hytl-plot SWEEP_DIR/*`` works however a sweep nests its runs.
+    """
+    runs: list[RunFolder] = []
+    for path in map(Path, paths):
+        if RunFolder(path).is_run():
+            runs.append(RunFolder(path))
+        elif path.is_dir():
+            runs += [RunFolder(config.parent) for config in sorted(path.rglob(RunFolder.CONFIG))]
+    return list(dict.fromkeys(runs))
