@@ -47,7 +47,9 @@ def robosuite_kwargs(hard_reset: bool) -> dict[str, Any]:
     """The settings the HyTL envs run robosuite with (robosuite's own stepping and observables)."""
     from hytl_envs.tasks.common import with_defaults
 
-    return with_defaults({"controller_configs": controller_config("Panda"), "hard_reset": hard_reset, "seed": 0})
+    return with_defaults(
+        {"controller_configs": controller_config("Panda"), "hard_reset": hard_reset, "seed": 0}
+    )
 
 
 def stock_lift(hard_reset: bool) -> Any:

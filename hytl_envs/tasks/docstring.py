@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import textwrap
 
 _ACTION_SPACE = """\
 ``Tuple(Discrete(5), Box(-1, 1, (8,), float32))``: the primitive (atomic, reach, grasp,
@@ -68,7 +69,9 @@ def env_docstring(
     sections = {
         "Description": description,
         "Action Space": _ACTION_SPACE.format(note=f"\n{action_note}" if action_note else ""),
-        "Observation Space": _OBSERVATION_SPACE.format(state_dim=state_dim, objects=objects),
+        "Observation Space": textwrap.fill(
+            " ".join(_OBSERVATION_SPACE.format(state_dim=state_dim, objects=objects).split()), width=92
+        ),
         "Rewards": f"{inspect.cleandoc(rewards)}\n{_AFFORDANCE_AND_FORMULA_REWARDS}",
         "Starting State": f"{_STARTING_ROBOT}\n{inspect.cleandoc(starting_state)}",
         "Episode End": _EPISODE_END,

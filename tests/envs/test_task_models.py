@@ -89,6 +89,13 @@ def close_gripper(env, steps: int = 8) -> None:
         env.step(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]))
 
 
+def grasp_between_the_fingers(env, obj) -> np.ndarray:
+    """Put ``obj`` at the grip site, between the open fingers, and close them; its position then."""
+    set_pose(env, obj.joints[0], env._grip_site_pos())
+    close_gripper(env)
+    return object_pos(env, obj)
+
+
 def rotate_wrist(env, angle: float) -> None:
     """Turn the last Panda joint (about the vertical flange axis: the grip site stays put)."""
     robot = env.robots[0]
@@ -155,7 +162,9 @@ def test_task_primitive_settings_change_only_their_own_fields() -> None:
 
     default = PrimitiveConfig()
     nut = TASKS["HyTL-NutAssembly-v0"].primitive_config
-    assert nut == default.replace(affordance_thresholds={**default.affordance_thresholds, "grasp": (0.06,) * 3})
+    assert nut == default.replace(
+        affordance_thresholds={**default.affordance_thresholds, "grasp": (0.06,) * 3}
+    )
     peg = TASKS["HyTL-PegInsertion-v0"].primitive_config
     assert peg == default.replace(goal_high=(*default.goal_high[:2], 1.00))
     assert TASKS["HyTL-PegInsertion-v0"].discrete_entropy_factor == 0.375
@@ -200,9 +209,7 @@ def test_stack_lifted_away_from_b(envs) -> None:
 def test_stack_grasped_on_b_pays_2_5_but_is_not_stacked(envs) -> None:
     stack = fresh(envs["stack"])
     with zero_gravity(stack):
-        set_pose(stack, stack.cubeA.joints[0], stack._grip_site_pos())
-        close_gripper(stack)
-        a = object_pos(stack, stack.cubeA)
+        a = grasp_between_the_fingers(stack, stack.cubeA)
         assert stack.labels() == {"cube_grasped"}
         d = np.linalg.norm(stack._grip_site_pos() - a)
         assert stack.staged_rewards().reach == pytest.approx(0.25 * (1 - np.tanh(10 * d)) + 0.25)
@@ -374,9 +381,7 @@ def test_cleanup_jello_pushed(envs) -> None:
 def test_cleanup_spam_grasped_stages(envs) -> None:
     cleanup = fresh(envs["cleanup"])
     with zero_gravity(cleanup):
-        set_pose(cleanup, cleanup.spam.joints[0], cleanup._grip_site_pos())
-        close_gripper(cleanup)
-        spam = object_pos(cleanup, cleanup.spam)
+        spam = grasp_between_the_fingers(cleanup, cleanup.spam)
         stages = cleanup.staged_rewards()
         lift = 0.35 + 0.15 * (1 - np.tanh(15 * max(0.925 - spam[2], 0.0)))
         hover = lift + 0.2 * (1 - np.tanh(10 * np.linalg.norm(spam[:2] - [-0.25, -0.175])))
