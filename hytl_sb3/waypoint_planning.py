@@ -20,6 +20,8 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from hytl_sb3.task_representation import WAYPOINT_DIM
+
 
 class WaypointPlanner(nn.Module):
     """GRU residual waypoint planner.
@@ -27,25 +29,24 @@ class WaypointPlanner(nn.Module):
     :param context_dim: width of the planning context (state and formula features of ``s_0``)
     :param n_waypoints: waypoints per episode (6 in HyTL's code, 4 for Peg Insertion)
     :param hidden_dim: GRU hidden width (64)
-    :param waypoint_dim: dimension of a waypoint (3: a world position)
     :param initial_std: initial σ of every waypoint step, in metres
     """
 
     def __init__(
         self,
         context_dim: int,
+        *,
         n_waypoints: int = 6,
         hidden_dim: int = 64,
-        waypoint_dim: int = 3,
         initial_std: float = 0.05,
     ) -> None:
         super().__init__()
-        self.n_waypoints = n_waypoints
-        self.waypoint_dim = waypoint_dim
         self.initial_hidden = nn.Linear(context_dim, hidden_dim)
-        self.gru = nn.GRUCell(waypoint_dim, hidden_dim)
-        self.residual = nn.Linear(hidden_dim, waypoint_dim)
-        self.log_std = nn.Linear(hidden_dim, waypoint_dim)
+        self.gru = nn.GRUCell(WAYPOINT_DIM, hidden_dim)  # a waypoint is an end-effector position
+        self.residual = nn.Linear(hidden_dim, WAYPOINT_DIM)
+        self.log_std = nn.Linear(hidden_dim, WAYPOINT_DIM)
+        self.n_waypoints = n_waypoints
+        self.waypoint_dim = WAYPOINT_DIM
         # Start close to "stay where you are" with a few centimetres of exploration.
         for layer in (self.residual, self.log_std):
             nn.init.uniform_(layer.weight, -1e-3, 1e-3)

@@ -21,7 +21,7 @@ from hytl_envs.env import EEF_POS
 from hytl_sb3.hybrid_sac.env_facts import env_facts
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
 from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, end_effector_positions, with_waypoint
-from hytl_sb3.task_representation import WAYPOINT_KEY
+from hytl_sb3.task_representation import WAYPOINT_DIM, WAYPOINT_KEY
 from hytl_sb3.waypoint_planning import WaypointGuidance
 
 SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
@@ -210,7 +210,7 @@ class HybridSAC(SAC):
         return spaces.Dict(
             {
                 **self.observation_space.spaces,
-                WAYPOINT_KEY: spaces.Box(-np.inf, np.inf, (3,), np.float32),
+                WAYPOINT_KEY: spaces.Box(-np.inf, np.inf, (WAYPOINT_DIM,), np.float32),
             }
         )
 

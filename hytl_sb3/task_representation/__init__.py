@@ -19,7 +19,7 @@ features and the current waypoint into the features every head of the policy see
 """
 
 from hytl_sb3.task_representation.batching import encode_unique_rows, unique_rows
-from hytl_sb3.task_representation.extractor import WAYPOINT_KEY, HybridFeaturesExtractor
+from hytl_sb3.task_representation.extractor import WAYPOINT_DIM, WAYPOINT_KEY, HybridFeaturesExtractor
 from hytl_sb3.task_representation.ltl2action import (
     LEFT_EDGE,
     RIGHT_EDGE,
@@ -35,6 +35,7 @@ __all__ = [
     "RIGHT_EDGE",
     "SELF_EDGE",
     "UNARY_EDGE",
+    "WAYPOINT_DIM",
     "WAYPOINT_KEY",
     "HybridFeaturesExtractor",
     "LTL2ActionGNN",

@@ -18,6 +18,8 @@ from hytl_sb3.task_representation.transformer import LTLTransformer
 
 #: Observation key of the current waypoint (added to the env's observation by HybridSAC).
 WAYPOINT_KEY = "waypoint"
+#: Dimension of a waypoint: an end-effector position.
+WAYPOINT_DIM = EEF_POS.stop - EEF_POS.start
 
 
 class HybridFeaturesExtractor(BaseFeaturesExtractor):
@@ -63,7 +65,7 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
             features_dim += encoder.output_dim
         has_waypoint = WAYPOINT_KEY in observation_space.spaces
         if has_waypoint:
-            features_dim += 6
+            features_dim += 2 * WAYPOINT_DIM  # the waypoint and its offset from the end effector
         super().__init__(observation_space, features_dim)
         self.ltl_encoder = encoder
         self.has_waypoint = has_waypoint

@@ -7,28 +7,31 @@ import pytest
 import torch as th
 from gymnasium import spaces
 
-# Token ids of the fake vocabulary of test_sb3_fake_env: 1 eventually, 4 and, 6 until, 7 a, 8 b.
-from test_sb3_fake_env import TOKEN_ARITY, TOKENS
-
-from hytl_sb3.ltl2action import LEFT_EDGE, RIGHT_EDGE, SELF_EDGE, UNARY_EDGE, LTL2ActionGNN, syntax_tree_edges
+from hytl_envs.ltl import Vocabulary, parse
 from hytl_sb3.task_representation import (
+    LEFT_EDGE,
+    RIGHT_EDGE,
+    SELF_EDGE,
+    UNARY_EDGE,
     HybridFeaturesExtractor,
+    LTL2ActionGNN,
     LTLTransformer,
     encode_unique_rows,
+    syntax_tree_edges,
     unique_rows,
 )
 
-VOCAB = len(TOKENS)
+VOCABULARY = Vocabulary(("a", "b"))
+VOCAB = len(VOCABULARY)
+TOKEN_ARITY = list(VOCABULARY.arities)
 
 
-def rows(*formulas: tuple[int, ...], length: int = 12) -> th.Tensor:
-    out = th.zeros(len(formulas), length, dtype=th.long)
-    for index, formula in enumerate(formulas):
-        out[index, : len(formula)] = th.tensor(formula)
-    return out
+def rows(*formulas: str, length: int = 12) -> th.Tensor:
+    """Token rows of infix formulas, padded to ``length``."""
+    return th.tensor(np.stack([VOCABULARY.encode(parse(formula), length) for formula in formulas])).long()
 
 
-def test_transformer_defaults_follow_the_issue() -> None:
+def test_transformer_defaults_follow_the_paper() -> None:
     encoder = LTLTransformer(VOCAB, 32)
     assert encoder.output_dim == 64 and len(encoder.blocks) == 4
     block = encoder.blocks[0]
@@ -38,7 +41,7 @@ def test_transformer_defaults_follow_the_issue() -> None:
 def test_transformer_ignores_pad_positions() -> None:
     th.manual_seed(0)
     encoder = LTLTransformer(VOCAB, 12, d_model=16, n_heads=2, n_layers=2, dim_feedforward=32)
-    tokens = rows((1, 4, 7, 1, 8), (1, 7))
+    tokens = rows("F(a & F b)", "F a")
     before = encoder(tokens)
     with th.no_grad():  # whatever the pad embedding is, pads are masked in attention and pooling
         encoder.token_embedding.weight[0] = 5.0
@@ -49,14 +52,14 @@ def test_transformer_ignores_pad_positions() -> None:
 def test_transformer_uses_token_order() -> None:
     th.manual_seed(0)
     encoder = LTLTransformer(VOCAB, 12, d_model=16, n_heads=2, n_layers=1, dim_feedforward=32)
-    features = encoder(rows((6, 7, 8), (6, 8, 7)))  # a U b vs b U a
+    features = encoder(rows("a U b", "b U a"))  # a U b vs b U a
     assert not th.allclose(features[0], features[1], atol=1e-4)
 
 
 def test_unique_row_batching_equals_plain_outputs_and_gradients() -> None:
     th.manual_seed(0)
     encoder = LTLTransformer(VOCAB, 12, d_model=16, n_heads=2, n_layers=2, dim_feedforward=32)
-    tokens = rows(*[(1, 7), (1, 8), (1, 4, 7, 1, 8)] * 20)[th.randperm(60)]
+    tokens = rows(*["F a", "F b", "F(a & F b)"] * 20)[th.randperm(60)]
     weights = th.randn(60, 16)
 
     plain = encoder(tokens)
@@ -85,7 +88,7 @@ def test_extractor_concatenates_state_formula_and_waypoint() -> None:
     assert extractor.features_dim == 10 + 16 + 6
     state = th.randn(4, 10)
     waypoint = th.randn(4, 3)
-    features = extractor({"state": state, "ltl": rows(*[(1, 7)] * 4).float(), "waypoint": waypoint})
+    features = extractor({"state": state, "ltl": rows(*["F a"] * 4).float(), "waypoint": waypoint})
     assert th.equal(features[:, :10], state)
     assert th.allclose(features[:, -3:], waypoint - state[:, :3])
     blind = HybridFeaturesExtractor(space, ltl_encoder=None)
@@ -94,7 +97,7 @@ def test_extractor_concatenates_state_formula_and_waypoint() -> None:
 
 def test_syntax_tree_of_prefix_tokens() -> None:
     # F (a & F b): eventually(0) -> and(1) -> a(2), eventually(3) -> b(4)
-    edges = set(syntax_tree_edges([1, 4, 7, 1, 8, 0, 0], TOKEN_ARITY))
+    edges = set(syntax_tree_edges(rows("F(a & F b)", length=7)[0].tolist(), TOKEN_ARITY))
     assert edges == {
         *((SELF_EDGE, i, i) for i in range(5)),
         (UNARY_EDGE, 1, 0),
@@ -107,7 +110,7 @@ def test_syntax_tree_of_prefix_tokens() -> None:
 def test_ltl2action_encodes_tree_structure() -> None:
     th.manual_seed(0)
     gnn = LTL2ActionGNN(VOCAB, TOKEN_ARITY)
-    features = gnn(rows((6, 7, 8), (6, 8, 7), (1, 7)))
+    features = gnn(rows("a U b", "b U a", "F a"))
     assert features.shape == (3, 32)
     assert not th.allclose(features[0], features[1], atol=1e-4)  # left and right edges differ
     features.sum().backward()
@@ -120,7 +123,7 @@ def test_ltl2action_needs_arities() -> None:
 
 
 def test_unique_rows_matches_torch_unique() -> None:
-    tokens = rows(*[(1, 7), (1, 8), (1, 4, 7, 1, 8), (6, 7, 8)] * 50)[th.randperm(200)]
+    tokens = rows(*["F a", "F b", "F(a & F b)", "a U b"] * 50)[th.randperm(200)]
     distinct, inverse = unique_rows(tokens)
     assert th.equal(distinct[inverse], tokens)
     assert len(distinct) == 4 == len(th.unique(tokens, dim=0))

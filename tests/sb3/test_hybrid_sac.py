@@ -5,9 +5,11 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
 import pytest
 import torch as th
@@ -15,9 +17,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-from test_sb3_fake_env import OPTIMAL_RETURN, FakeHybridLTLEnv, make_fake_env
 
 from hytl_sb3 import HybridSAC
+from hytl_sb3.hybrid_sac.waypoint_rollout import PlannedEpisode
 from hytl_sb3.presets import make_model
 from hytl_sb3.waypoint_planning import WaypointGuidance
 
@@ -35,28 +37,26 @@ FAST = {
     "low_level_steps_per_gradient_step": None,  # one gradient step per call: one-call episodes
 }
 LEARNING_STEPS = 1_200
+#: The fake env's optimal return, ``reward_phi + task.max_task_reward`` (see tests/conftest.py).
+OPTIMAL_RETURN = 2.0
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Small networks run faster on one thread, and much faster on a loaded 2-core machine."""
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-def evaluate(model: HybridSAC, episodes: int = 100) -> dict[str, float]:
+def evaluate(
+    model: HybridSAC, make_env: Callable[[], gymnasium.Env], episodes: int = 100
+) -> dict[str, float]:
     """Deterministic return, primitive accuracy and parameter score on fresh fake episodes."""
-    env = FakeHybridLTLEnv()
+    env = make_env()
     returns, correct, parameter_scores = [], [], []
     for episode in range(episodes):
         observation, _ = env.reset(seed=10_000 + episode)
         action, _ = model.predict(observation, deterministic=True)
         _, reward, _, _, info = env.step(action)
         returns.append(reward)
-        correct.append(info["primitive_correct"])
-        parameter_scores.append(reward - float(info["primitive_correct"]))
+        correct.append(info["is_success"])  # the formula became true: the primitive was right
+        parameter_scores.append(info["r_env"])
     return {
         "return": float(np.mean(returns)),
         "primitive_accuracy": float(np.mean(correct)),
@@ -64,15 +64,21 @@ def evaluate(model: HybridSAC, episodes: int = 100) -> dict[str, float]:
     }
 
 
-def train(preset: str, steps: int = LEARNING_STEPS, seed: int = 0, **overrides: Any) -> HybridSAC:
-    model = make_model(preset, FakeHybridLTLEnv(), seed=seed, **{**FAST, **overrides})
+def train(
+    make_env: Callable[[], gymnasium.Env],
+    preset: str,
+    steps: int = LEARNING_STEPS,
+    seed: int = 0,
+    **overrides: Any,
+) -> HybridSAC:
+    model = make_model(preset, make_env(), seed=seed, **{**FAST, **overrides})
     model.set_logger(configure(None, []))
     return model.learn(steps)
 
 
 @pytest.fixture(scope="module")
-def trained_hytl() -> tuple[HybridSAC, dict[str, th.Tensor]]:
-    model = make_model("hytl", FakeHybridLTLEnv(), seed=0, **FAST)
+def trained_hytl(make_env) -> tuple[HybridSAC, dict[str, th.Tensor]]:
+    model = make_model("hytl", make_env(), seed=0, **FAST)
     model.set_logger(configure(None, []))
     initial_encoder = {
         k: v.clone() for k, v in model.policy.features_extractor.ltl_encoder.state_dict().items()
@@ -82,20 +88,22 @@ def trained_hytl() -> tuple[HybridSAC, dict[str, th.Tensor]]:
     return model, initial_encoder
 
 
-def test_hytl_learns_formula_dependent_primitive_and_state_dependent_parameter(trained_hytl) -> None:
-    scores = evaluate(trained_hytl[0])
+def test_hytl_learns_formula_dependent_primitive_and_state_dependent_parameter(
+    trained_hytl, make_env
+) -> None:
+    scores = evaluate(trained_hytl[0], make_env)
     assert scores["primitive_accuracy"] >= 0.95, scores
     assert scores["return"] >= OPTIMAL_RETURN - 0.15, scores
 
 
-def test_traps_learns_the_fake_task() -> None:
-    scores = evaluate(train("traps-tf-ltl"))
+def test_traps_learns_the_fake_task(make_env) -> None:
+    scores = evaluate(train(make_env, "traps-tf-ltl"), make_env)
     assert scores["primitive_accuracy"] >= 0.95, scores
     assert scores["return"] >= OPTIMAL_RETURN - 0.15, scores
 
 
-def test_maple_without_the_formula_stays_at_chance_on_the_primitive() -> None:
-    scores = evaluate(train("maple"))
+def test_maple_without_the_formula_stays_at_chance_on_the_primitive(make_env) -> None:
+    scores = evaluate(train(make_env, "maple"), make_env)
     assert scores["primitive_accuracy"] <= 0.65, scores  # chance is 0.5: the formula is invisible
     assert scores["parameter_score"] >= 0.85, scores  # the state-dependent part is learned
 
@@ -133,11 +141,16 @@ def test_replay_stores_the_current_waypoint(trained_hytl) -> None:
     assert np.abs(stored).sum() > 0 and model.last_waypoints.shape == (1, 3, 3)
 
 
-def test_save_load_round_trip_predicts_the_same(trained_hytl, tmp_path: Path) -> None:
+def first_observations(make_env: Callable[[], gymnasium.Env], episodes: int) -> dict[str, np.ndarray]:
+    """The first observations of ``episodes`` fake episodes (seeds 0, 1, ...), vectorised."""
+    env = make_env()
+    observations = [env.reset(seed=seed)[0] for seed in range(episodes)]
+    return {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+
+
+def test_save_load_round_trip_predicts_the_same(trained_hytl, make_env, tmp_path: Path) -> None:
     model, _ = trained_hytl
-    env = FakeHybridLTLEnv()
-    observations = [env.reset(seed=seed)[0] for seed in range(20)]
-    batch = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+    batch = first_observations(make_env, 20)
     expected, _ = model.predict(batch, deterministic=True)
     path = tmp_path / "hytl.zip"
     model.save(path)
@@ -172,15 +185,15 @@ def test_save_load_round_trip_predicts_the_same(trained_hytl, tmp_path: Path) ->
     np.testing.assert_allclose(np.load(tmp_path / "fresh.npy"), expected, rtol=0, atol=1e-6)
 
 
-def test_same_seed_same_result() -> None:
+def test_same_seed_same_result(make_env) -> None:
     def run() -> np.ndarray:
-        model = train("hytl", steps=120, seed=3, learning_starts=60)
+        model = train(make_env, "hytl", steps=120, seed=3, learning_starts=60)
         return th.nn.utils.parameters_to_vector(model.policy.parameters()).detach().numpy()
 
     np.testing.assert_array_equal(run(), run())
 
 
-def test_vec_envs_evaluate_policy_and_callbacks() -> None:
+def test_vec_envs_evaluate_policy_and_callbacks(make_env) -> None:
     class CountSteps(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
@@ -190,7 +203,7 @@ def test_vec_envs_evaluate_policy_and_callbacks() -> None:
             self.calls += 1
             return True
 
-    for vec_env in (DummyVecEnv([make_fake_env] * 2), SubprocVecEnv([make_fake_env] * 2)):
+    for vec_env in (DummyVecEnv([make_env] * 2), SubprocVecEnv([make_env] * 2)):
         model = make_model("hytl", vec_env, seed=0, **{**FAST, "learning_starts": 20})
         callback = CountSteps()
         model.learn(80, callback=callback)
@@ -200,20 +213,17 @@ def test_vec_envs_evaluate_policy_and_callbacks() -> None:
         vec_env.close()
 
 
-def test_sac_preset_only_uses_the_atomic_primitive() -> None:
-    model = train("sac", steps=150, learning_starts=50)
-    env = FakeHybridLTLEnv()
-    observations = [env.reset(seed=seed)[0] for seed in range(30)]
-    batch = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
-    actions, _ = model.predict(batch)
+def test_sac_preset_only_uses_the_atomic_primitive(make_env) -> None:
+    model = train(make_env, "sac", steps=150, learning_starts=50)
+    actions, _ = model.predict(first_observations(make_env, 30))
     assert (actions[:, :5].argmax(axis=1) == 0).all()
     stored = model.replay_buffer.actions[: model.replay_buffer.pos, 0, :5]
     assert (stored.argmax(axis=1) == 0).all()  # warm-up actions too
     assert model.target_entropies()[0] == 0.0  # one allowed primitive: no discrete entropy
 
 
-def test_sac_continuous_target_counts_the_five_atomic_parameters() -> None:
-    model = make_model("sac", FakeHybridLTLEnv(), entropy_switch_steps=10, **FAST)
+def test_sac_continuous_target_counts_the_five_atomic_parameters(make_env) -> None:
+    model = make_model("sac", make_env(), entropy_switch_steps=10, **FAST)
     model._n_updates = 10
     assert model.target_entropies() == (0.0, -5.0)
 
@@ -230,10 +240,10 @@ class _CountUpdates(BaseCallback):
         return True
 
 
-def test_update_ratio_counts_low_level_steps_not_calls() -> None:
+def test_update_ratio_counts_low_level_steps_not_calls(make_env) -> None:
     model = make_model(
         "maple",
-        FakeHybridLTLEnv(),
+        make_env(),
         seed=0,
         **{**FAST, "learning_starts": 20, "low_level_steps_per_gradient_step": 3.0},
     )
@@ -246,22 +256,21 @@ def test_update_ratio_counts_low_level_steps_not_calls() -> None:
     assert set(counter.low_level_steps) > {1}  # long primitives counted as such
     assert model._n_updates > 40  # more than one gradient step per call: the calls were long
     with pytest.raises(ValueError, match="must be positive"):
-        make_model("maple", FakeHybridLTLEnv(), low_level_steps_per_gradient_step=0.0)
+        make_model("maple", make_env(), low_level_steps_per_gradient_step=0.0)
 
 
-def test_entropy_targets_follow_maples_schedule() -> None:
-    model = make_model("hytl", FakeHybridLTLEnv(), entropy_switch_steps=10, **FAST)
+def test_entropy_targets_follow_maples_schedule(make_env) -> None:
+    model = make_model("hytl", make_env(), entropy_switch_steps=10, **FAST)
     assert model.target_entropies() == pytest.approx((0.97 * np.log(5), 0.0))
     model._n_updates = 10
     assert model.target_entropies() == pytest.approx((0.5 * np.log(5), -8.0))
 
 
-def test_planner_reinforce_moves_waypoints_towards_higher_return() -> None:
-    model = make_model("hytl", FakeHybridLTLEnv(), seed=0, **{**FAST, "planner_learning_rate": 3e-3})
+def test_planner_reinforce_moves_waypoints_towards_higher_return(make_env) -> None:
+    model = make_model("hytl", make_env(), seed=0, **{**FAST, "planner_learning_rate": 3e-3})
     model.set_logger(configure(None, []))
-    env = FakeHybridLTLEnv()
-    observations = [env.reset(seed=seed)[0] for seed in range(32)]
-    batch = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+    batch = first_observations(make_env, 32)
+    rollout = model._waypoint_rollout
     target = np.array([0.3, -0.2, 0.25], dtype=np.float32)
 
     def distance() -> float:
@@ -272,10 +281,10 @@ def test_planner_reinforce_moves_waypoints_towards_higher_return() -> None:
     for _ in range(60):
         plans, _ = model.plan_waypoints(batch)
         for index, plan in enumerate(plans):
-            record = model._plan_record(batch, index, plan)
-            record["return"] = -float(np.linalg.norm(plan[0] - target))
-            model._finished_plans.append(record)
-        assert model._train_planner() is not None
+            episode: PlannedEpisode = rollout.episode(batch, index, plan)
+            episode.episode_return = -float(np.linalg.norm(plan[0] - target))
+            rollout.finished.append(episode)
+        assert rollout.train_planner(model.policy, model.logger) is not None
     assert distance() < 0.5 * before
 
 
@@ -294,9 +303,9 @@ def test_waypoint_guidance_moves_on_within_way_dist() -> None:
     np.testing.assert_array_equal(guidance.current(), plans[:, 2])
 
 
-def test_predict_carries_waypoint_plans_as_state() -> None:
-    model = make_model("hytl", FakeHybridLTLEnv(), seed=0, **FAST)
-    env = FakeHybridLTLEnv()
+def test_predict_carries_waypoint_plans_as_state(make_env) -> None:
+    model = make_model("hytl", make_env(), seed=0, **FAST)
+    env = make_env()
     observation, _ = env.reset(seed=0)
     action, state = model.predict(observation, deterministic=True)
     assert action.shape == (13,) and state[0].shape == (1, 3, 3)

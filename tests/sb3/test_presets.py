@@ -6,20 +6,17 @@ import dataclasses
 
 import numpy as np
 import pytest
-import torch as th
-from test_sb3_fake_env import TOKEN_ARITY, FakeHybridLTLEnv, FakeVocabulary
 
-from hytl_sb3.ltl2action import LTL2ActionGNN
 from hytl_sb3.presets import (
     PRESETS,
     PROFILES,
     MethodPreset,
+    env_facts,
     get_preset,
     make_model,
-    token_arities,
     waypoint_shaping_weight,
 )
-from hytl_sb3.task_representation import LTLTransformer
+from hytl_sb3.task_representation import LTL2ActionGNN, LTLTransformer
 
 TINY = {
     "batch_size": 32,
@@ -29,13 +26,7 @@ TINY = {
     "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
 }
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_the_six_methods_are_documented_dataclasses() -> None:
@@ -54,9 +45,9 @@ def test_the_six_methods_are_documented_dataclasses() -> None:
     assert (hytl.learning_rate, hytl.batch_size, hytl.tau, hytl.net_arch) == (3e-5, 1024, 1e-3, (256, 256))
 
 
-def test_make_model_builds_each_preset_with_overrides() -> None:
+def test_make_model_builds_each_preset_with_overrides(fake_env_class) -> None:
     for name in PRESETS:
-        model = make_model(name, FakeHybridLTLEnv(), seed=1, **TINY)
+        model = make_model(name, fake_env_class(), seed=1, **TINY)  # flattened by make_model
         extractor = model.policy.features_extractor
         assert model.batch_size == 32 and model.learning_starts == 20 and model.seed == 1
         assert model.use_waypoints == PRESETS[name].use_waypoints
@@ -65,23 +56,18 @@ def test_make_model_builds_each_preset_with_overrides() -> None:
         assert isinstance(extractor.ltl_encoder, encoder[PRESETS[name].ltl_encoder])
 
 
-def test_unknown_preset_or_field_lists_the_valid_ones() -> None:
+def test_unknown_preset_or_field_lists_the_valid_ones(make_env) -> None:
     with pytest.raises(ValueError, match="valid presets: sac, maple"):
         get_preset("dqn")
     with pytest.raises(ValueError, match=r"valid fields: .*batch_size"):
-        make_model("hytl", FakeHybridLTLEnv(), batchsize=3)
+        make_model("hytl", make_env(), batchsize=3)
 
 
-def test_token_arities_from_vocabulary() -> None:
-    assert token_arities(FakeVocabulary()) == list(TOKEN_ARITY)
-
-    class NamedVocabulary:
-        tokens = ("<pad>", "eventually", "and", "a")
-
-        def __len__(self) -> int:
-            return 4
-
-    assert token_arities(NamedVocabulary()) == [0, 1, 2, 0]
+def test_the_r_gcn_reads_the_token_arities_of_the_envs_vocabulary(make_env) -> None:
+    env = make_env()
+    model = make_model("maple-ltl2action", env, seed=0, **TINY)
+    encoder = model.policy.features_extractor.ltl_encoder
+    assert encoder.token_arity == list(env.unwrapped.vocabulary.arities)
 
 
 def _lift_env():
@@ -107,18 +93,21 @@ def test_short_run_of_every_preset_on_lift(preset: str) -> None:
     action, _ = model.predict(observation, deterministic=True)
     assert model.action_space.contains(action.astype(np.float32))
     if PRESETS[preset].primitives == ("atomic",):
-        names = list(model.env.get_attr("primitive_names")[0])
+        names = env_facts(model.env).primitive_names
         assert names[int(np.argmax(action[: model.num_primitives]))] == "atomic"
     env.close()
 
 
-def test_a_tasks_discrete_entropy_factor_sets_the_second_phase_target() -> None:
-    env = FakeHybridLTLEnv()
-    env.discrete_entropy_factor = 0.375  # Peg Insertion's, MAPLE's
-    assert make_model("maple", env, seed=0, **TINY).discrete_entropy_scales == (0.97, 0.375)
-    explicit = make_model("maple", env, seed=0, discrete_entropy_scales=(0.9, 0.6), **TINY)
+def test_a_tasks_discrete_entropy_factor_sets_the_second_phase_target(fake_env_class, make_env) -> None:
+    class PegLikeEnv(fake_env_class):
+        task = dataclasses.replace(
+            fake_env_class.task, discrete_entropy_factor=0.375
+        )  # MAPLE's Peg Insertion
+
+    assert make_model("maple", PegLikeEnv(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.375)
+    explicit = make_model("maple", PegLikeEnv(), seed=0, discrete_entropy_scales=(0.9, 0.6), **TINY)
     assert explicit.discrete_entropy_scales == (0.9, 0.6)
-    assert make_model("maple", FakeHybridLTLEnv(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.5)
+    assert make_model("maple", make_env(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.5)
 
 
 def test_profiles_apply_before_the_callers_overrides() -> None:
