@@ -5,7 +5,7 @@
 
 The explained decision is the primitive the policy chooses in the first state of an episode
 (``--seed``); the target scalar is that primitive's logit. Scores are per encoder layer and
-per token of the formula (see :mod:`hytl_sb3.attcat`); the heatmap normalises each layer by
+per token of the formula (see :mod:`hytl_sb3.analysis.attcat`); the heatmap normalises each layer by
 its largest absolute score, as the paper's figure does. ``--early-checkpoint`` draws an early
 model beside the final one. Needs a Transformer encoder (presets ``hytl``, ``traps-tf-ltl``).
 """
