@@ -32,6 +32,7 @@ from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveConfig
 from hytl_envs.simulation.arm import RobosuiteArm, controller_config
 from hytl_envs.tasks import TaskSpec
+from hytl_envs.validation import check_settings, real_array
 
 # The layout of the ``"state"`` observation of every HyTL task: the robot part, then the task's
 # object state. Scripted policies and the learning side read the state through these slices.
@@ -75,6 +76,12 @@ class HyTLEnv(gymnasium.Env):
     ``primitive`` (its name), ``primitive_reached``, ``low_level_steps`` (this call),
     ``episode_low_level_steps``, ``is_success`` (the formula became true) and ``eef_pos``.
     The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
+
+    The numeric arguments are checked before the robosuite model is built: ``reward_phi``,
+    ``affordance_penalty`` and ``control_freq`` must be finite real numbers (``control_freq``
+    above 0), ``horizon``, ``max_len`` and the ``render_size`` entries positive integers;
+    anything else raises ``ValueError`` naming the argument. After :meth:`close`,
+    :meth:`reset`, :meth:`step` and :meth:`render` raise ``RuntimeError``.
 
     Args:
         ltl: the task formula, sc-LTL infix text (``"F(a & F b)"``) or a
@@ -134,8 +141,21 @@ class HyTLEnv(gymnasium.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
-        if horizon < 1:
-            raise ValueError(f"horizon must be a positive number of low-level steps, got {horizon}")
+        try:
+            height, width = render_size
+        except (TypeError, ValueError):
+            raise ValueError(f"render_size must be a (height, width) pair, got {render_size!r}") from None
+        # Checked before the robosuite model is built: a NaN weight would turn every reward NaN.
+        check_settings(
+            finite={"reward_phi": reward_phi, "affordance_penalty": affordance_penalty},
+            positive={"control_freq": control_freq},
+            counts={
+                "horizon": horizon,
+                "max_len": max_len,
+                "render_size[0]": height,
+                "render_size[1]": width,
+            },
+        )
         self.render_mode = render_mode
         self.reward_phi = float(reward_phi)
         self.terminate_on_success = bool(terminate_on_success)
@@ -182,6 +202,7 @@ class HyTLEnv(gymnasium.Env):
         self._progressed = self.formula
         self._episode_steps = 0
         self._needs_reset = True
+        self._closed = False
 
     # ------------------------------------------------------------------ the task
 
@@ -272,6 +293,7 @@ class HyTLEnv(gymnasium.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        self._check_open()
         super().reset(seed=seed)
         if seed is None and self._pending_seed is not None:
             seed = self._pending_seed
@@ -297,8 +319,10 @@ class HyTLEnv(gymnasium.Env):
 
         Args:
             action: ``(primitive index, 8 parameters)``. Parameters outside [-1, 1] are clipped;
-                NaN or infinite values raise ``ValueError``, as do a wrong shape or index.
+                NaN or infinite values raise ``ValueError``, as do a wrong shape or index and
+                parameters that are not real numbers (strings, complex numbers, ``None``...).
         """
+        self._check_open()
         if self._needs_reset:
             raise RuntimeError("call reset() before step(): the episode has not started or has ended")
         primitive, params = self._validate_action(action)
@@ -340,14 +364,24 @@ class HyTLEnv(gymnasium.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
+        self._check_open()
         height, width = self.render_size
         frame = self._sim_env.sim.render(width=width, height=height, camera_name=self.render_camera)
         return frame[::-1].copy()  # MuJoCo's offscreen buffer is bottom-up
 
     def close(self) -> None:
-        self._sim_env.close()
+        """Free the simulator; a second call does nothing, and :meth:`reset`, :meth:`step` and
+        :meth:`render` refuse a closed env."""
+        if not self._closed:
+            self._sim_env.close()
+            self._closed = True
 
     # ------------------------------------------------------------------ internals
+
+    def _check_open(self) -> None:
+        # robosuite frees the simulator on close: stepping on would fail far from the cause.
+        if self._closed:
+            raise RuntimeError("the env is closed; make a new one")
 
     def _check_formula(self, ltl: str | Formula) -> Formula:
         known = ", ".join(self.propositions)
@@ -389,9 +423,9 @@ class HyTLEnv(gymnasium.Env):
         return int(primitive)
 
     def _validate_action(self, action: Any) -> tuple[int, np.ndarray]:
-        expected = f"expected an action in {self.action_space}: (primitive index, {PARAM_DIM} parameters)"
+        expected = f"expected a (primitive, parameters) pair in {self.action_space}, got {action!r}"
         if not isinstance(action, (tuple, list)) or len(action) != 2:
-            raise ValueError(f"bad action {action!r}; {expected}")
+            raise ValueError(f"bad action: {expected}")
         primitive, params = action
         if isinstance(primitive, np.ndarray) and primitive.shape == ():
             primitive = primitive.item()
@@ -400,13 +434,15 @@ class HyTLEnv(gymnasium.Env):
             or not isinstance(primitive, (int, np.integer))
             or not 0 <= int(primitive) < NUM_PRIMITIVES
         ):
-            raise ValueError(f"bad primitive index {primitive!r}; {expected}")
-        params = np.asarray(params, dtype=np.float64)
-        if params.shape != (PARAM_DIM,):
-            raise ValueError(f"bad parameter shape {params.shape}; {expected}")
-        if not np.all(np.isfinite(params)):
-            raise ValueError(f"action parameters must be finite, got {params}")
-        return int(primitive), np.clip(params, -1.0, 1.0)
+            raise ValueError(f"bad primitive index {primitive!r}: {expected}")
+        values = real_array(params)
+        if values is None:
+            raise ValueError(f"action parameters are not real numbers: {expected}")
+        if values.shape != (PARAM_DIM,):
+            raise ValueError(f"bad parameter shape {values.shape}: {expected}")
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"action parameters must be finite, got {values}")
+        return int(primitive), np.clip(values, -1.0, 1.0)
 
 
 def as_keypoint_lists(keypoints: Mapping[str, Sequence[np.ndarray]]) -> dict[str, list[np.ndarray]]:

@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES
+from hytl_envs.validation import real_array
 
 
 class FlattenHybridAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
@@ -17,7 +18,8 @@ class FlattenHybridAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstru
 
     The first K = 5 values are primitive scores, the argmax picks the primitive (random
     samples of the box pick primitives uniformly); the remaining P = 8 values are its
-    parameters. NaN or infinite values raise ``ValueError``.
+    parameters. NaN or infinite values raise ``ValueError``, as do a wrong shape and values
+    that are not real numbers (strings, complex numbers, ``None``...).
 
     Args:
         env: an env whose action space is ``Tuple(Discrete(5), Box(-1, 1, (8,)))``.
@@ -43,7 +45,11 @@ class FlattenHybridAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstru
         self.action_space = spaces.Box(-1.0, 1.0, (NUM_PRIMITIVES + PARAM_DIM,), np.float32)
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
-        flat = np.asarray(action, dtype=np.float64)
+        flat = real_array(action)
+        if flat is None:
+            raise ValueError(
+                f"action values are not real numbers: expected an action in {self.action_space}, got {action!r}"
+            )
         if flat.shape != self.action_space.shape:
             raise ValueError(f"bad action shape {flat.shape}; expected an action in {self.action_space}")
         if not np.all(np.isfinite(flat)):

@@ -8,6 +8,7 @@ import pytest
 
 import hytl_envs  # noqa: F401
 from hytl_envs.ltl import TRUE, parse
+from hytl_envs.wrappers import FlattenHybridAction
 
 CUBE = slice(11, 14)  # cube position in the state vector
 CUBE_QUAT = slice(14, 18)
@@ -262,12 +263,76 @@ def test_out_of_range_params_are_clipped(env):
         ((-1, np.zeros(8)), "primitive index"),
         ((1.5, np.zeros(8)), "primitive index"),
         (np.zeros(13), r"Tuple\(Discrete\(5\)"),
+        ((1, "abcdefgh"), "not real numbers"),
+        ((1, ["0.5"] * 8), "not real numbers"),
+        ((1, np.full(8, 1 + 2j)), "not real numbers"),
+        ((1, {"target": (0, 0, 0.9)}), "not real numbers"),
+        ((1, None), "not real numbers"),
+        ((1, [None] * 8), "not real numbers"),
+        ((1, [[0.0] * 4] * 2), r"bad parameter shape \(2, 4\)"),
+        ((1, [[0.0, 1.0], [0.0]]), "not real numbers"),
     ],
 )
 def test_bad_actions_raise(env, action, match):
     env.reset(seed=15)
     with pytest.raises(ValueError, match=match):
         env.step(action)
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ("abcdefgh", "not real numbers"),
+        (np.full(8, 1 + 2j), "not real numbers"),
+        ({"target": (0, 0, 0.9)}, "not real numbers"),
+        (None, "not real numbers"),
+        ([[0.0] * 4] * 2, "bad parameter shape"),
+    ],
+)
+def test_bad_action_messages_name_the_space(env, params, match):
+    env.reset(seed=15)
+    with pytest.raises(ValueError, match=match) as error:
+        env.step((1, params))
+    space = "Tuple(Discrete(5), Box(-1.0, 1.0, (8,), float32))"
+    assert f"expected a (primitive, parameters) pair in {space}, got (1, " in str(error.value)
+
+
+@pytest.mark.parametrize(
+    ("action", "match"),
+    [
+        (np.full(13, np.nan), "finite"),
+        (np.zeros(8), r"bad action shape \(8,\)"),
+        ("a" * 13, "not real numbers"),
+        (np.full(13, 1j), "not real numbers"),
+        ({"primitive": 1}, "not real numbers"),
+        (None, "not real numbers"),
+        ([[0.0] * 13, [0.0]], "not real numbers"),
+        ([[0.0] * 13], r"bad action shape \(1, 13\)"),
+    ],
+)
+def test_bad_flat_actions_raise(env, action, match):
+    flat = FlattenHybridAction(env)
+    flat.reset(seed=15)
+    with pytest.raises(ValueError, match=match) as error:
+        flat.step(action)
+    if match != "finite":
+        assert "expected an action in Box(-1.0, 1.0, (13,), float32)" in str(error.value)
+
+
+def test_a_closed_env_refuses_reset_and_step():
+    env = gymnasium.make("HyTL-Lift-v0", seed=0)
+    env.reset(seed=0)
+    action = env.unwrapped.encode_action("atomic")
+    env.close()
+    env.close()  # harmless
+    for call in (
+        env.reset,
+        env.unwrapped.reset,
+        lambda: env.step(action),
+        lambda: env.unwrapped.step(action),
+    ):
+        with pytest.raises(RuntimeError, match="the env is closed; make a new one"):
+            call()
 
 
 def test_encode_action_requires_its_arguments(env):

@@ -1,0 +1,91 @@
+"""The numeric constructor arguments of every registered HyTL env are checked before robosuite builds."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from gymnasium.envs.registration import load_env_creator
+
+from hytl_envs.env import HyTLEnv
+from hytl_envs.registration import ENV_IDS
+
+REAL_SETTINGS = ("reward_phi", "affordance_penalty", "control_freq")
+COUNT_SETTINGS = ("horizon", "max_len")
+NOT_FINITE = (math.nan, math.inf, -math.inf, np.float32("nan"))
+NOT_REAL = ("1.0", 1 + 0j, None, True)
+NOT_COUNTS = (0, -5, 2.5, 150.0, True, "150", math.nan, None)
+
+
+class NotBuilt:
+    """Stands in for a task's robosuite model: a check that ran after the build would fail here."""
+
+    def __init__(self, **kwargs) -> None:
+        raise AssertionError("the robosuite model was built before the settings were checked")
+
+
+@pytest.fixture(params=sorted(ENV_IDS))
+def env_class(request, monkeypatch) -> type[HyTLEnv]:
+    env_class = load_env_creator(ENV_IDS[request.param])
+    monkeypatch.setattr(env_class, "model_class", NotBuilt)
+    return env_class
+
+
+def test_every_float_setting_is_checked() -> None:
+    """The lists above cover every float- and int-valued argument of the constructor."""
+    annotations = HyTLEnv.__init__.__annotations__
+    assert {name for name, kind in annotations.items() if kind == "float"} == set(REAL_SETTINGS)
+    assert {name for name, kind in annotations.items() if kind == "int"} == set(COUNT_SETTINGS)
+
+
+@pytest.mark.parametrize("name", REAL_SETTINGS)
+@pytest.mark.parametrize("value", NOT_FINITE + NOT_REAL)
+def test_a_real_setting_must_be_a_finite_number(env_class, name, value) -> None:
+    with pytest.raises(
+        ValueError, match=f"^{name} must be a finite real number, got {re.escape(repr(value))}$"
+    ):
+        env_class(**{name: value})
+
+
+@pytest.mark.parametrize("value", [0, -10.0])
+def test_control_freq_must_be_above_zero(env_class, value) -> None:
+    with pytest.raises(ValueError, match=f"^control_freq must be above 0, got {re.escape(repr(value))}$"):
+        env_class(control_freq=value)
+
+
+@pytest.mark.parametrize("name", COUNT_SETTINGS)
+@pytest.mark.parametrize("value", NOT_COUNTS)
+def test_a_count_setting_must_be_a_positive_integer(env_class, name, value) -> None:
+    with pytest.raises(
+        ValueError, match=f"^{name} must be a positive integer, got {re.escape(repr(value))}$"
+    ):
+        env_class(**{name: value})
+
+
+@pytest.mark.parametrize(
+    ("render_size", "match"),
+    [
+        ((0, 64), r"^render_size\[0\] must be a positive integer, got 0$"),
+        ((64, 6.4), r"^render_size\[1\] must be a positive integer, got 6.4$"),
+        ((64,), r"^render_size must be a \(height, width\) pair, got \(64,\)$"),
+        (64, r"^render_size must be a \(height, width\) pair, got 64$"),
+    ],
+)
+def test_render_size_must_be_two_pixel_counts(env_class, render_size, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        env_class(render_size=render_size)
+
+
+def test_valid_numbers_of_any_numeric_type_reach_the_model(env_class) -> None:
+    """numpy scalars and ints for floats pass the checks: the model is then built (and refused here)."""
+    with pytest.raises(AssertionError, match="robosuite model was built"):
+        env_class(
+            reward_phi=np.float32(0.5),
+            affordance_penalty=0,
+            control_freq=np.int64(20),
+            horizon=np.int64(100),
+            max_len=16,
+            render_size=np.array([32, 48]),
+        )
