@@ -19,8 +19,8 @@ from typing import Any
 from hytl_sb3.runs import Interrupted, RunError
 from hytl_sb3.runs.folder import write_json_atomic
 from hytl_sb3.sweep.grid import Trial, as_json, expand, load_sweep_config
-from hytl_sb3.sweep.summary import summarise_sweep, write_summary
-from hytl_sb3.sweep.trial import FAIL_ONCE_VARIABLE, TrialFailed, run_trial, trial_state
+from hytl_sb3.sweep.summary import summarise_sweep, summarise_trials, write_summary, write_trials
+from hytl_sb3.sweep.trial import FAIL_ONCE_VARIABLE, TrialFailed, run_trial, trial_log, trial_state
 
 INSTALL_HINT = 'hytl-sweep needs Ray, an optional extra: pip install "hytl[sweep]"'
 
@@ -80,7 +80,7 @@ def trial_spec(trial: Trial, sweep_dir: Path, fail_once: set[str]) -> dict[str, 
         "options": options.as_dict(),
         "preset_overrides": overrides,
         "spec_file": str(sweep_dir / "trials" / f"{trial.slug}.json"),
-        "log": str(sweep_dir / "logs" / f"{trial.slug}.log"),
+        "log": str(trial_log(trial, sweep_dir)),
         "threads": max(1, int(trial.cpus)),
         "fail_once": trial.name in fail_once,
         "marker": str(sweep_dir / "trials" / f"{trial.slug}.injected_crash"),
@@ -91,14 +91,36 @@ def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+def describe_error(ray: Any, error: BaseException) -> str:
+    """A failed trial's error as one line: its own exception's message, or Ray's reason.
+
+    An exception raised by the trial (a :class:`TrialFailed`, which ends with the last line of its
+    training output) reaches the driver wrapped in a ``RayTaskError``, whose text is the remote
+    traceback: its ``cause`` is the message. A trial lost with its worker or node
+    (``WorkerCrashedError``, ``NodeDiedError``, ...) once its retries are spent has only Ray's
+    reason, whose first line says what happened.
+    """
+    if isinstance(error, ray.exceptions.RayTaskError) and error.cause is not None:
+        error = error.cause
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    return lines[0] if lines else type(error).__name__
+
+
 def run_on_ray(
     ray: Any,
     specs: list[dict[str, Any]],
     settings: SweepSettings,
     resources: dict[str, Any],
     statuses: dict[str, str],
+    errors: dict[str, str],
 ) -> None:
-    """Run the trials as Ray tasks, recording ``statuses[name]``; Ctrl-C cancels (= checkpoints) them."""
+    """Run the trials as Ray tasks, recording ``statuses[name]`` and ``errors[name]`` (the failed
+    ones'); Ctrl-C cancels (= checkpoints) them.
+
+    A trial is retried ``settings.retries`` times when it raises :class:`TrialFailed` and when its
+    worker process or node dies (Ray resubmits a task lost with its node by itself, within the
+    same ``max_retries``); each retry resumes from the run's newest checkpoint.
+    """
     remote = ray.remote(run_trial)
     waiting = list(specs)
     running: dict[Any, str] = {}
@@ -116,7 +138,9 @@ def run_on_ray(
             statuses[name], detail = "interrupted", "interrupted before it started"
         except (ray.exceptions.RayError, TrialFailed) as error:
             statuses[name] = "failed"
-            detail = f"FAILED after {settings.retries} retries: {str(error).strip().splitlines()[-1]}"
+            errors[name] = describe_error(ray, error).removeprefix(f"{name}: ")
+            retries = f"{settings.retries} {'retry' if settings.retries == 1 else 'retries'}"
+            detail = f"FAILED after {retries}: {errors[name]}"
         done += 1
         print(f"hytl-sweep: [{done}/{len(specs)}] {name} {detail}", flush=True)
 
@@ -161,7 +185,7 @@ def run_sweep(
 ) -> dict[str, Any]:
     """Run (or continue) every unfinished trial of a grid file, then write the summary.
 
-    :return: ``{"statuses": {trial: status}, "skipped": n, "rows": summary rows}``
+    :return: ``{"statuses": {trial: status}, "skipped": n, "rows": summary rows, "trials": trials rows}``
     :raises RunError: for a bad grid file or setting, or Ray not installed
     :raises Interrupted: when SIGINT/SIGTERM stopped the sweep (the trials checkpointed)
     """
@@ -182,6 +206,7 @@ def run_sweep(
     )
     fail_once = {name.strip() for name in os.environ.get(FAIL_ONCE_VARIABLE, "").split(",") if name.strip()}
     statuses: dict[str, str] = {}
+    errors: dict[str, str] = {}
     to_run = []
     for trial in trials:
         if (
@@ -205,7 +230,7 @@ def run_sweep(
             else:
                 ray.init(num_cpus=settings.num_cpus, include_dashboard=False)
             try:
-                run_on_ray(ray, specs, settings, resources, statuses)
+                run_on_ray(ray, specs, settings, resources, statuses, errors)
             except KeyboardInterrupt:
                 interrupted = signal.SIGINT
         finally:
@@ -215,11 +240,18 @@ def run_sweep(
 
     rows = summarise_sweep(trials, sweep_dir)
     csv_path, markdown_path = write_summary(rows, sweep_dir)
+    trial_rows = summarise_trials(trials, sweep_dir, statuses, errors)
+    trials_csv, _ = write_trials(trial_rows, sweep_dir)
     print(markdown_path.read_text(), end="")
-    print(f"wrote {csv_path} and {markdown_path}; figure: hytl-plot {sweep_dir}/* --out figure.png")
+    for row in trial_rows:
+        if row["status"] == "failed":
+            print(f"hytl-sweep: {row['trial']} FAILED: {row['error']} (log: {sweep_dir / row['log']})")
+    print(
+        f"wrote {csv_path}, {markdown_path} and {trials_csv}; figure: hytl-plot {sweep_dir}/* --out figure.png"
+    )
     counts = {status: list(statuses.values()).count(status) for status in sorted(set(statuses.values()))}
     print(f"hytl-sweep: {', '.join(f'{count} {status}' for status, count in counts.items())}", flush=True)
     if interrupted is not None:
         print("hytl-sweep: interrupted; run the same command again to resume", file=sys.stderr)
         raise Interrupted(128 + interrupted)
-    return {"statuses": statuses, "skipped": skipped, "rows": rows}
+    return {"statuses": statuses, "skipped": skipped, "rows": rows, "trials": trial_rows}

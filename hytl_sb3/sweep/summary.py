@@ -1,10 +1,17 @@
-"""The sweep's table: per task and method, the finished runs' final results.
+"""The sweep's tables: per task and method, the finished runs' final results; per trial, its status.
 
-Columns: ``runs_finished`` of ``runs``; the final normalized reward (mean ± std over the finished
+``summary.csv`` / ``summary.md`` columns: ``runs_finished`` of ``runs``; the final normalized reward (mean ± std over the finished
 runs; the last evaluation of each, as ``hytl-plot``); the low-level steps at which the smoothed
 mean curve first reaches 90 % of its final value (``hytl-plot``'s definition); and the
 compositionality score of the last evaluation row of each finished run (mean ± std, ignoring
 runs whose score is undefined: fewer than two evaluation episodes).
+
+``trials.csv`` / ``trials.md``: one row per trial of the grid, with its ``status`` after the sweep
+(``finished``, ``failed``: its retries spent, ``interrupted``: stopped with a checkpoint, or
+``not started``), the ``low_level_steps`` of its newest checkpoint (where a rerun resumes; empty
+when it has none) of its budget ``steps``, the ``error`` of a failed trial (the last line of its
+last attempt's training output, or Ray's reason when its worker or node died) and its ``log``
+(relative to the sweep folder).
 """
 
 from __future__ import annotations
@@ -23,7 +30,7 @@ from hytl_sb3.analysis.summaries import (
     write_tables,
 )
 from hytl_sb3.sweep.grid import Trial
-from hytl_sb3.sweep.trial import trial_state
+from hytl_sb3.sweep.trial import checkpoint_steps, trial_log, trial_state
 
 FIELDS = (
     "task",
@@ -88,3 +95,51 @@ def write_summary(rows: list[dict[str, Any]], sweep_dir: str | Path) -> tuple[Pa
     """Write ``SWEEP_DIR/summary.csv`` and ``SWEEP_DIR/summary.md``."""
     sweep_dir = Path(sweep_dir)
     return write_tables(rows, sweep_dir / "summary.csv", sweep_dir / "summary.md", COLUMNS, FIELDS)
+
+
+TRIAL_FIELDS = ("trial", "task", "method", "seed", "status", "low_level_steps", "steps", "error", "log")
+#: The Markdown table of trials: every CSV field but those the trial's name holds.
+TRIAL_COLUMNS = (
+    ("trial", lambda row: row["trial"]),
+    ("status", lambda row: row["status"]),
+    (
+        "low-level steps",
+        lambda row: f"{row['low_level_steps'] if row['low_level_steps'] != '' else '–'} of {row['steps']}",
+    ),
+    ("last error", lambda row: row["error"].replace("|", "\\|") or "–"),
+)
+
+
+def summarise_trials(
+    trials: Sequence[Trial], sweep_dir: str | Path, statuses: dict[str, str], errors: dict[str, str]
+) -> list[dict[str, Any]]:
+    """One row per trial of the grid: its status after this sweep, how far it got, its last error.
+
+    :param statuses: the sweep's status of each trial (``"skipped"``: finished before this sweep)
+    :param errors: the last error of each trial that failed
+    """
+    sweep_dir = Path(sweep_dir)
+    rows = []
+    for trial in trials:
+        status = statuses.get(trial.name, "not started")
+        reached = checkpoint_steps(trial.run_folder(sweep_dir))
+        rows.append(
+            {
+                "trial": trial.name,
+                "task": trial.task,
+                "method": trial.method,
+                "seed": trial.seed,
+                "status": "finished" if status == "skipped" else status,
+                "low_level_steps": "" if reached is None else reached,
+                "steps": trial.steps,
+                "error": errors.get(trial.name, ""),
+                "log": str(trial_log(trial, sweep_dir).relative_to(sweep_dir)),
+            }
+        )
+    return rows
+
+
+def write_trials(rows: list[dict[str, Any]], sweep_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``SWEEP_DIR/trials.csv`` and ``SWEEP_DIR/trials.md``."""
+    sweep_dir = Path(sweep_dir)
+    return write_tables(rows, sweep_dir / "trials.csv", sweep_dir / "trials.md", TRIAL_COLUMNS, TRIAL_FIELDS)

@@ -7,7 +7,9 @@ a crash of the simulator stay its own, fresh or resumed from the run's last chec
 waits. A ``KeyboardInterrupt`` in the waiting thread (Ray's ``ray.cancel``, or Ctrl-C) becomes one
 SIGTERM to the child, which checkpoints and exits 143. A failed child raises
 :class:`TrialFailed`, which Ray retries (``max_retries``); the retry resumes from the
-checkpoint the crash left.
+checkpoint the crash left. Its message is the last line the failed attempt wrote to the trial's
+log (a Python exception's own line, or ``error: ...``), which the sweep reports as the trial's
+error.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from typing import Any, Literal
 from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
 from hytl_sb3.runs.folder import write_json_atomic
+from hytl_sb3.sweep.grid import Trial
 
 #: Injects a crash for tests: comma-separated trial names (``TASK/METHOD/seed_S``), each of which
 #: is killed (SIGKILL, no final checkpoint) once, after the first checkpoint of an attempt.
@@ -39,11 +42,17 @@ class TrialFailed(RuntimeError):
     """The trial's training process exited with an error (retried by Ray up to ``--retries`` times)."""
 
 
-def _checkpoint_steps(run: RunFolder) -> int | None:
+def checkpoint_steps(run: RunFolder) -> int | None:
+    """The low-level steps of the run's newest checkpoint (``None``: no readable checkpoint)."""
     try:
         return int(read_state(latest_checkpoint(run))["low_level_steps"])
     except (RunError, KeyError, ValueError):
         return None
+
+
+def trial_log(trial: Trial, sweep_dir: str | Path) -> Path:
+    """The trial's training output, ``SWEEP_DIR/logs/SLUG.log`` (appended to by every attempt)."""
+    return Path(sweep_dir) / "logs" / f"{trial.slug}.log"
 
 
 def trial_state(run: RunFolder, task: str, method: str, seed: int, steps: int) -> TrialState:
@@ -57,7 +66,7 @@ def trial_state(run: RunFolder, task: str, method: str, seed: int, steps: int) -
     found = (config.get("env_id"), config.get("algo"), config.get("seed"))
     if found != (task, method, seed):
         raise RunError(f"{run} holds a run of {found}, not of ({task!r}, {method!r}, {seed})")
-    reached = _checkpoint_steps(run)
+    reached = checkpoint_steps(run)
     if reached is None:
         return "new"
     if run.final_model.is_file() and reached >= steps:
@@ -91,6 +100,22 @@ def train_command(spec: dict[str, Any], state: TrialState) -> list[str]:
     return [sys.executable, "-m", "hytl_sb3.runs", str(spec_file)]
 
 
+def last_output_line(log_path: Path, offset: int) -> str:
+    """The last non-empty line written to the log after ``offset`` (``"no output"`` if none)."""
+    with log_path.open("rb") as log:
+        log.seek(offset)
+        lines = log.read().decode(errors="replace").splitlines()
+    return next((line.strip() for line in reversed(lines) if line.strip()), "no output")
+
+
+def exit_description(returncode: int) -> str:
+    """``exited with status N`` or, for a process killed by a signal, ``killed by SIGNAME``."""
+    if returncode < 0:
+        with contextlib.suppress(ValueError):
+            return f"killed by {signal.Signals(-returncode).name}"
+    return f"exited with status {returncode}"
+
+
 def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     """Bring one trial to its budget; returns ``{"name", "status", "low_level_steps"}``.
 
@@ -104,7 +129,7 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     run = RunFolder(spec["run_dir"])
     state = trial_state(run, spec["task"], spec["method"], spec["seed"], spec["steps"])
     if state == "finished":
-        return {"name": spec["name"], "status": "finished", "low_level_steps": _checkpoint_steps(run)}
+        return {"name": spec["name"], "status": "finished", "low_level_steps": checkpoint_steps(run)}
     if state == "new" and run.path.exists():
         if run.checkpoints():
             raise TrialFailed(
@@ -119,6 +144,7 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     with log_path.open("a") as log:
         log.write(f"\n=== hytl-sweep {time.strftime('%Y-%m-%d %H:%M:%S')} ({state}): {' '.join(command)}\n")
         log.flush()
+        output_start = log.tell()
         process = subprocess.Popen(
             command,
             stdout=log,
@@ -144,9 +170,12 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
             if process.poll() is None:  # an exception other than the above: never leave it running
                 process.send_signal(signal.SIGTERM)
                 process.wait()
-    steps = _checkpoint_steps(run)
+    steps = checkpoint_steps(run)
     if process.returncode in INTERRUPTED_CODES:
         return {"name": spec["name"], "status": "interrupted", "low_level_steps": steps}
     if process.returncode != 0:
-        raise TrialFailed(f"{spec['name']}: training exited with status {process.returncode}; see {log_path}")
+        raise TrialFailed(
+            f"{spec['name']}: training {exit_description(process.returncode)}: "
+            f"{last_output_line(log_path, output_start)}"
+        )
     return {"name": spec["name"], "status": "finished", "low_level_steps": steps}
