@@ -15,27 +15,28 @@ position (a 0-based character offset) and the token at fault.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from hytl_envs.ltl.formula import (
+    AND,
     FALSE,
     MAX_DEPTH,
+    OR,
     PROPOSITION_PATTERN,
+    SYMBOLS,
     TRUE,
-    Always,
-    And,
-    Eventually,
+    UNARY_OPS,
+    UNTIL,
     Formula,
-    Next,
-    Not,
-    Or,
     Prop,
-    Until,
+    build,
     check_co_safe,
     to_nnf,
 )
 
-_UNARY = {"!": Not, "X": Next, "F": Eventually, "G": Always}
+#: The operator name of every infix symbol (``"F"``: ``"eventually"``).
+_OPERATORS = {symbol: op for op, symbol in SYMBOLS.items()}
 _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _PUNCTUATION = frozenset("()!&|")
 _SPACE = frozenset(" \t\r\n")
@@ -133,38 +134,41 @@ class _Parser:
             raise self.error("an operator (& | U) or the end of the formula")
         return formula
 
+    def at_operator(self, op: str) -> bool:
+        return self.current.kind == "op" and _OPERATORS.get(self.current.text) == op
+
     def parse_or(self) -> Formula:
-        operands = [self.parse_and()]
-        while self.current.kind == "op" and self.current.text == "|":
-            self.advance()
-            operands.append(self.parse_and())
-        return operands[0] if len(operands) == 1 else Or(*operands)
+        return self.parse_operands(OR, self.parse_and)
 
     def parse_and(self) -> Formula:
-        operands = [self.parse_until()]
-        while self.current.kind == "op" and self.current.text == "&":
+        return self.parse_operands(AND, self.parse_until)
+
+    def parse_operands(self, op: str, parse_operand: Callable[[], Formula]) -> Formula:
+        """One operand, or several joined by the n-ary ``op`` (``&`` or ``|``)."""
+        operands = [parse_operand()]
+        while self.at_operator(op):
             self.advance()
-            operands.append(self.parse_until())
-        return operands[0] if len(operands) == 1 else And(*operands)
+            operands.append(parse_operand())
+        return operands[0] if len(operands) == 1 else build(op, *operands)
 
     def parse_until(self) -> Formula:
         left = self.parse_unary()
-        if self.current.kind == "op" and self.current.text == "U":
+        if self.at_operator(UNTIL):
             self.advance()
             self.descend()
             right = self.parse_until()
             self.depth -= 1
-            return Until(left, right)
+            return build(UNTIL, left, right)
         return left
 
     def parse_unary(self) -> Formula:
         token = self.current
-        if token.kind == "op" and token.text in _UNARY:
+        if token.kind == "op" and _OPERATORS[token.text] in UNARY_OPS:
             self.advance()
             self.descend()
             operand = self.parse_unary()
             self.depth -= 1
-            return _UNARY[token.text](operand)
+            return build(_OPERATORS[token.text], operand)
         return self.parse_atom()
 
     def parse_atom(self) -> Formula:

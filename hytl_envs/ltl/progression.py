@@ -13,7 +13,7 @@ semantics, so a formula progresses to ``true`` exactly when the trace seen so fa
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from functools import lru_cache
 
 from hytl_envs.ltl.formula import (
@@ -88,15 +88,7 @@ def make_and(operands: Iterable[Formula]) -> Formula:
     unique = set(_flatten(AND, operands))
     if FALSE in unique or _is_complementary(unique):
         return FALSE
-    unique.discard(TRUE)
-    kept = sorted(unique, key=canonical_key)
-    # Drop one operand at a time so that of two equivalent operands one always survives.
-    for operand in list(kept):
-        if any(other is not operand and implies(other, operand) for other in kept):
-            kept.remove(operand)
-    if not kept:
-        return TRUE
-    return kept[0] if len(kept) == 1 else Formula(AND, tuple(kept))
+    return _combine(AND, unique, TRUE, lambda operand, other: implies(other, operand))
 
 
 def make_or(operands: Iterable[Formula]) -> Formula:
@@ -109,14 +101,24 @@ def make_or(operands: Iterable[Formula]) -> Formula:
     unique = set(_flatten(OR, operands))
     if TRUE in unique:
         return TRUE
-    unique.discard(FALSE)
+    return _combine(OR, unique, FALSE, implies)
+
+
+def _combine(
+    op: str, unique: set[Formula], identity: Formula, redundant: Callable[[Formula, Formula], bool]
+) -> Formula:
+    """The ``op`` node (``&`` or ``|``) of the operands in ``unique``, less its ``identity``
+    element and less each operand for which ``redundant(operand, other)`` holds for another
+    operand still kept."""
+    unique.discard(identity)
     kept = sorted(unique, key=canonical_key)
+    # Drop one operand at a time so that of two equivalent operands one always survives.
     for operand in list(kept):
-        if any(other is not operand and implies(operand, other) for other in kept):
+        if any(other is not operand and redundant(operand, other) for other in kept):
             kept.remove(operand)
     if not kept:
-        return FALSE
-    return kept[0] if len(kept) == 1 else Formula(OR, tuple(kept))
+        return identity
+    return kept[0] if len(kept) == 1 else Formula(op, tuple(kept))
 
 
 @lru_cache(maxsize=65536)
