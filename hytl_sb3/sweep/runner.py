@@ -96,14 +96,16 @@ def describe_error(ray: Any, error: BaseException) -> str:
 
     An exception raised by the trial (a :class:`TrialFailed`, which ends with the last line of its
     training output) reaches the driver wrapped in a ``RayTaskError``, whose text is the remote
-    traceback: its ``cause`` is the message. A trial lost with its worker or node
-    (``WorkerCrashedError``, ``NodeDiedError``, ...) once its retries are spent has only Ray's
-    reason, whose first line says what happened.
+    traceback: its ``cause`` holds the message. A trial lost with its worker or node once its
+    retries are spent has only Ray's reason, named by its class (``NodeDiedError: Task failed
+    because the node it was running on is dead ...``, ``WorkerCrashedError: ...``).
     """
     if isinstance(error, ray.exceptions.RayTaskError) and error.cause is not None:
         error = error.cause
     lines = [line.strip() for line in str(error).splitlines() if line.strip()]
-    return lines[0] if lines else type(error).__name__
+    if isinstance(error, TrialFailed):
+        return lines[0]
+    return f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
 
 
 def run_on_ray(
