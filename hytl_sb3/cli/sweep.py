@@ -12,11 +12,17 @@ that cluster (every node needs this package installed and ``SWEEP_DIR`` on a sha
 
 Run folders: ``SWEEP_DIR/TASK/METHOD/seed_S`` (standard hytl-train run folders; the figure is
 ``hytl-plot SWEEP_DIR/* --out figure.png``). Beside them: ``summary.csv`` and
-``summary.md`` (per task and method), ``sweep.json`` (the grid and command), ``logs/`` (each
-trial's training output) and ``trials/`` (each trial's run options, as a JSON spec).
+``summary.md`` (per task and method: runs finished, final results), ``trials.csv`` and
+``trials.md`` (per trial: status ``finished``, ``failed``, ``interrupted`` or ``not started``,
+the low-level steps of its newest checkpoint, and a failed trial's last error: the last line of
+its training output, or Ray's reason such as ``NodeDiedError: ...``; see
+:mod:`hytl_sb3.sweep.summary`), ``sweep.json`` (the grid and command), ``logs/`` (each trial's
+training output, every attempt appended) and ``trials/`` (each trial's run options, as a JSON
+spec). The tables are written at the end of every sweep, interrupted or not.
 
-A trial whose training fails is retried from its last checkpoint up to ``--retries`` times
-while the others keep running. Running the same command again skips finished trials and resumes
+A trial whose training fails, or whose Ray worker or node dies, is retried from its last
+checkpoint up to ``--retries`` times while the others keep running; one that still fails is
+listed, with its error, at the end of the sweep's output and in ``trials.csv``. Running the same command again skips finished trials and resumes
 the others. Ctrl-C (or SIGTERM) stops the sweep: every running trial receives SIGTERM and
 writes a checkpoint before the sweep exits. Exit status: 0 when every trial has finished, 1 when
 some failed, 128 + signal when interrupted, 2 for a usage error (or Ray missing).

@@ -35,6 +35,9 @@ FAIL_ONCE_VARIABLE = "HYTL_SWEEP_FAIL_ONCE"
 #: Exit statuses of a training process stopped by SIGINT/SIGTERM after checkpointing.
 INTERRUPTED_CODES = (128 + signal.SIGINT, 128 + signal.SIGTERM)
 
+#: How long an attempt waits for the run folder's lock before it starts training anyway.
+LOCK_WAIT_SECONDS = 60.0
+
 TrialState = Literal["finished", "resumable", "new"]
 
 
@@ -100,6 +103,28 @@ def train_command(spec: dict[str, Any], state: TrialState) -> list[str]:
     return [sys.executable, "-m", "hytl_sb3.runs", str(spec_file)]
 
 
+def wait_for_run_lock(run: RunFolder, timeout: float = LOCK_WAIT_SECONDS) -> None:
+    """Wait until no process holds the run folder's lock, for at most ``timeout`` seconds.
+
+    A retry can start while the previous attempt's training process, whose Ray worker died, is
+    still writing its SIGTERM checkpoint: the retry then resumes from that checkpoint instead of
+    failing on the lock. Returns at once for a folder without a lock file, and where locking
+    itself fails (a file system without ``flock``): the training process reports that.
+    """
+    if not run.lock_file.exists():
+        return
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            with run.lock():
+                return
+        except RunError as error:
+            # Another holder raises from None; an OSError of flock itself is the cause.
+            if error.__cause__ is not None or time.monotonic() > deadline:
+                return
+            time.sleep(0.5)
+
+
 def last_output_line(log_path: Path, offset: int) -> str:
     """The last non-empty line written to the log after ``offset`` (``"no output"`` if none)."""
     with log_path.open("rb") as log:
@@ -127,6 +152,7 @@ def run_trial(spec: dict[str, Any]) -> dict[str, Any]:
     :raises TrialFailed: if training fails
     """
     run = RunFolder(spec["run_dir"])
+    wait_for_run_lock(run)
     state = trial_state(run, spec["task"], spec["method"], spec["seed"], spec["steps"])
     if state == "finished":
         return {"name": spec["name"], "status": "finished", "low_level_steps": checkpoint_steps(run)}

@@ -4,7 +4,7 @@ Two trials of one CPU each on a head and a worker node of one CPU each, so each 
 the worker's trial has written its first checkpoint the worker node is removed: its Ray worker
 dies, its training process receives SIGTERM (``PR_SET_PDEATHSIG``), checkpoints and exits. With a
 retry left, Ray resubmits the lost task, which runs on a replacement node and resumes from that
-checkpoint; without one, the trial fails with Ray's ``NodeDiedError`` while the other finishes.
+checkpoint (waiting for the old training process to let go of the run folder's lock); without one, the trial fails with Ray's ``NodeDiedError`` while the other finishes.
 """
 
 from __future__ import annotations
@@ -98,7 +98,8 @@ def _raylets(cluster: Any) -> dict[int, Any]:
 def lose_a_node(cluster: Any, tmp_path: Path, retries: int, replace: bool) -> dict[str, Any]:
     """Run the grid on ``cluster``; remove its worker node once that node's trial has checkpointed.
 
-    :param replace: add a node once the removed one's training process has exited
+    :param replace: add a node at once (the retry may start while the removed node's training
+        process still writes its checkpoint)
     :return: the sweep's ``output`` and exit ``code``, the ``lost`` trial and the low-level steps of
         its checkpoint when its node went (``checkpointed``), and the ``nodes_used`` by the trials
     """
@@ -129,12 +130,12 @@ def lose_a_node(cluster: Any, tmp_path: Path, retries: int, replace: bool) -> di
             time.sleep(0.2)
         checkpointed = read_state(latest_checkpoint(out / lost[1]))["low_level_steps"]
         cluster.remove_node(worker)
+        if replace:  # the head's one CPU is taken by the other trial: a retry waits for this node
+            cluster.add_node(num_cpus=1)
         deadline = time.time() + 30
         while Path(f"/proc/{lost[0]}").exists():  # SIGTERM from its dead parent: checkpoint, exit
             assert time.time() < deadline, "the removed node's training process outlived it by 30 s"
             time.sleep(0.1)
-        if replace:  # the head's one CPU is taken by the other trial: a retry waits for this node
-            cluster.add_node(num_cpus=1)
         output, _ = sweep.communicate(timeout=150)
     finally:
         if sweep.poll() is None:

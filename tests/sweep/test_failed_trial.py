@@ -35,7 +35,8 @@ net_arch = [32, 32]
 env_kwargs = { horizon = 0 }
 """
 GOOD, BAD = "HyTL-Lift-v0/maple/seed_0", "HyTL-Lift-v0/sac/seed_0"
-ERROR = "training exited with status 1: ValueError: horizon must be a positive integer, got 0"
+#: What the env says, the end of the training process's last line (a traceback's or an ``error:``).
+REASON = "horizon must be a positive integer, got 0"
 
 
 @pytest.fixture(scope="module")
@@ -72,13 +73,16 @@ def test_failed_trial_is_listed_with_its_last_error_after_its_retries(sweep: dic
     good, bad = trials[GOOD], trials[BAD]
     assert (good["status"], good["error"], good["steps"]) == ("finished", "", "200")
     assert int(good["low_level_steps"]) >= 200
-    assert (bad["status"], bad["error"], bad["low_level_steps"]) == ("failed", ERROR, "")
+    assert (bad["status"], bad["low_level_steps"]) == ("failed", "")
     assert bad["log"] == "logs/HyTL-Lift-v0__sac__seed_0.log"
     log = (out / bad["log"]).read_text()
     assert log.count("=== hytl-sweep ") == 2  # the first attempt and its one retry
-    assert log.rstrip().endswith("ValueError: horizon must be a positive integer, got 0")
+    last_line = log.strip().splitlines()[-1]
+    assert last_line.endswith(REASON)
+    error = bad["error"]
+    assert error.startswith("training exited with status ") and error.endswith(f": {last_line}")
 
-    assert f"| {BAD} | failed | – of 200 | {ERROR} |" in (out / "trials.md").read_text()
-    assert f"{BAD} FAILED after 1 retry: {ERROR}" in sweep["output"]  # as it happens
-    assert f"{BAD} FAILED: {ERROR} (log: {out / bad['log']})" in sweep["output"]  # and at the end
+    assert f"| {BAD} | failed | – of 200 | {error} |" in (out / "trials.md").read_text()
+    assert f"{BAD} FAILED after 1 retry: {error}" in sweep["output"]  # as it happens
+    assert f"{BAD} FAILED: {error} (log: {out / bad['log']})" in sweep["output"]  # and at the end
     assert "1 failed, 1 finished" in sweep["output"]

@@ -26,7 +26,7 @@ from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
 from hytl_sb3.sweep.grid import expand, load_sweep_config
 from hytl_sb3.sweep.trial import FAIL_ONCE_VARIABLE
 
-#: test_cli.py's TINY, as a sweep table: small networks and budgets (the plumbing, not learning).
+#: tests/cli's tiny options, as a sweep table: small networks and budgets (the plumbing, not learning).
 TINY_GRID = """
 methods = ["maple", "hytl"]
 tasks = ["HyTL-Lift-v0"]
