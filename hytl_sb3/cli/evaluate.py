@@ -85,24 +85,21 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if args.video is not None:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is imported
     from hytl_sb3.analysis.plots import plot_action_sketches
-    from hytl_sb3.hybrid_sac import HybridSAC
-    from hytl_sb3.runs.checkpoints import model_file
     from hytl_sb3.runs.envs import make_vec_env
     from hytl_sb3.runs.evaluation import evaluate
-    from hytl_sb3.runs.options import preset_from_json
+    from hytl_sb3.runs.models import load_run_model, read_run
 
     run_folder = RunFolder(args.run_dir)
-    config = run_folder.read_config()
-    path = model_file(run_folder, args.checkpoint)
-    preset = preset_from_json(config["preset"])
-    env_kwargs = dict(config.get("env_kwargs", {}))
+    _, options, preset, _ = read_run(run_folder)
+    env_kwargs = dict(options.env_kwargs)
     if args.video is not None:
         env_kwargs["render_mode"] = "rgb_array"
-    env = make_vec_env(config["env_id"], preset, 1, None, env_kwargs, "dummy")
+    env = make_vec_env(options.env, preset, 1, None, env_kwargs, "dummy")
     frames: list[np.ndarray] = []
     try:
-        model = HybridSAC.load(path, env=env, device="cpu")
-        seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + int(config.get("seed", 0))
+        model, checkpoint = load_run_model(run_folder, env, args.checkpoint, tool="hytl-eval")
+        path = checkpoint.path
+        seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + options.seed
         grab = (lambda vec_env: frames.append(vec_env.env_method("render")[0])) if args.video else None
         result = evaluate(model, env, args.episodes, seed=seed, on_step=grab)
     finally:
@@ -113,8 +110,8 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     report = {
         "run_dir": str(args.run_dir),
         "model": str(path),
-        "env_id": config["env_id"],
-        "algo": config["algo"],
+        "env_id": options.env,
+        "algo": preset.name,
         "first_seed": seed,
         **summary,
         "episodes_detail": [
@@ -133,12 +130,12 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     plot_action_sketches(
         [episode.sketch for episode in result.episodes],
         args.out / "action_sketch.png",
-        title=f"{config['algo']} on {config['env_id']}: task sketches",
+        title=f"{preset.name} on {options.env}: task sketches",
     )
     if args.video is not None:
         write_video(frames, args.video, fps=2)
 
-    print(f"{config['algo']} on {config['env_id']} ({path}), {args.episodes} episodes from seed {seed}:")
+    print(f"{preset.name} on {options.env} ({path}), {args.episodes} episodes from seed {seed}:")
     for key in (
         "success_rate",
         "mean_return",

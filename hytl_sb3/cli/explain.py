@@ -42,32 +42,34 @@ def build_parser() -> argparse.ArgumentParser:
 def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run ``hytl-explain``; returns the scores it prints and draws."""
     from hytl_sb3.analysis.plots import plot_attcat_heatmaps
-    from hytl_sb3.hybrid_sac import HybridSAC
-    from hytl_sb3.runs.checkpoints import model_file
     from hytl_sb3.runs.envs import make_vec_env
-    from hytl_sb3.runs.options import preset_from_json
+    from hytl_sb3.runs.models import load_run_model, read_run
 
     args = build_parser().parse_args(argv)
     run_folder = RunFolder(args.run_dir)
-    config = run_folder.read_config()
-    preset = preset_from_json(config["preset"])
+    _, options, preset, _ = read_run(run_folder)
     if preset.ltl_encoder != "transformer":
         raise UsageError(
-            f"run {args.run_dir} uses preset {config['algo']!r} without the LTL Transformer; "
+            f"run {args.run_dir} uses preset {preset.name!r} without the LTL Transformer; "
             "hytl-explain explains the presets hytl and traps-tf-ltl"
         )
-    models = {"final": model_file(run_folder, args.checkpoint)}
+    models = {"final": args.checkpoint}
     if args.early_checkpoint is not None:
-        models = {"early": model_file(run_folder, args.early_checkpoint), **models}
-    env = make_vec_env(config["env_id"], preset, 1, None, config.get("env_kwargs", {}), "dummy")
+        models = {"early": args.early_checkpoint, **models}
+    env = make_vec_env(options.env, preset, 1, None, options.env_kwargs, "dummy")
     results: dict[str, Any] = {}
     try:
         env.seed(args.seed)
         observation = {key: value[0] for key, value in env.reset().items()}
-        for label, path in models.items():
-            model = HybridSAC.load(path, env=env, device="cpu")
+        for label, checkpoint in models.items():
+            model, chosen = load_run_model(run_folder, env, checkpoint, tool="hytl-explain")
             scores, tokens, primitive = explain_model(model, observation)
-            results[label] = {"model": str(path), "primitive": primitive, "tokens": tokens, "scores": scores}
+            results[label] = {
+                "model": str(chosen.path),
+                "primitive": primitive,
+                "tokens": tokens,
+                "scores": scores,
+            }
     finally:
         env.close()
 

@@ -15,6 +15,7 @@ options (``steps``, ``seed``, ``n_envs``, ...).
 from __future__ import annotations
 
 import argparse
+import contextlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="env constructor argument (repeatable)",
     )
     parser.add_argument("--out", type=Path, help="run folder to create")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="replace the run in --out if it has no checkpoint yet"
+    )
     parser.add_argument(
         "--resume", type=Path, metavar="RUN_DIR", help="continue a run from its last checkpoint"
     )
@@ -83,7 +87,11 @@ def _env_kwargs(items: Sequence[str]) -> dict[str, Any]:
         key, separator, value = item.partition("=")
         if not separator:
             raise UsageError(f"--env-kwarg {item!r} is not KEY=VALUE")
-        kwargs[key] = yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
+        if isinstance(parsed, str):  # YAML 1.1 reads 1e3 as text: a number was meant
+            with contextlib.suppress(ValueError):
+                parsed = float(parsed)
+        kwargs[key] = parsed
     return kwargs
 
 
@@ -146,7 +154,13 @@ def train(argv: Sequence[str] | None = None) -> Path:
     options = options.resolved()
     preset = options.preset(overrides)
     run = train_run(
-        RunFolder(args.out), options, preset, command=command, threads=args.threads, progress=progress
+        RunFolder(args.out),
+        options,
+        preset,
+        command=command,
+        threads=args.threads,
+        progress=progress,
+        overwrite=args.overwrite,
     )
     return run.path
 

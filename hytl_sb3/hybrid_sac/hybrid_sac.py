@@ -592,6 +592,27 @@ class HybridSAC(SAC):
         )
 
     # ------------------------------------------------------------------ save / load
+    def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
+        """SB3's ``save``: the model as an SB3 zip file, which :meth:`load` reads back.
+
+        SB3 writes attributes it cannot store as JSON (schedules, spaces, ...) pickled into the
+        zip's ``data`` entry, so an SB3 zip file is trusted input: :meth:`load` unpickles it,
+        which can run code. The command-line tools never load zip files: they rebuild the model
+        from a run's ``config.json`` and read its checkpoints' plain tensors
+        (:mod:`hytl_sb3.runs.checkpoints`).
+        """
+        super().save(path, exclude=exclude, include=include)
+
+    @classmethod
+    def load(cls, path: Any, env: GymEnv | None = None, device: Any = "auto", **kwargs: Any) -> HybridSAC:  # type: ignore[override]
+        """SB3's ``load`` of a zip file written by :meth:`save`.
+
+        **Load only files you trust**: SB3 unpickles parts of the zip file, which can run code
+        from it. To read a run folder from elsewhere, use
+        :func:`hytl_sb3.runs.models.load_run_model`, which unpickles nothing.
+        """
+        return super().load(path, env=env, device=device, **kwargs)
+
     def _excluded_save_params(self) -> list[str]:
         # The rollout state is rebuilt by _setup_model, so a loaded model plans afresh.
         return [*super()._excluded_save_params(), "_waypoint_rollout"]

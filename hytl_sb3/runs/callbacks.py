@@ -20,6 +20,7 @@ from tqdm.auto import tqdm
 from hytl_sb3.runs.checkpoints import save_checkpoint
 from hytl_sb3.runs.evaluation import evaluate
 from hytl_sb3.runs.folder import Checkpoint, RunFolder
+from hytl_sb3.runs.options import RunOptions
 
 
 def store_pending_transition(callback: BaseCallback) -> None:
@@ -180,24 +181,49 @@ class PeriodicEvaluation(_EveryLowLevelSteps):
 
 
 class PeriodicCheckpoint(_EveryLowLevelSteps):
-    """An atomic checkpoint (model, replay buffer, counters) every ``interval`` low-level steps."""
+    """A checkpoint (weights, replay buffer, counters) every ``options.checkpoint_every`` low-level steps.
 
-    def __init__(self, counter: LowLevelStepCounter, interval: int, run: RunFolder, keep: int = 2) -> None:
-        super().__init__(counter, interval)
+    The checkpoint is written at the end of the rollout in which its step fell, once SB3 has
+    stored that step's transitions, so that the buffer holds every step its counters count.
+
+    :param options: the run's options: ``checkpoint_every``, ``keep_checkpoints`` (the newest
+        intact checkpoints to keep) and ``keep_every`` (also keep, as a milestone, the first
+        checkpoint after each multiple of this many low-level steps)
+    :param run_id: the run's identity, recorded in every checkpoint
+    """
+
+    def __init__(
+        self, counter: LowLevelStepCounter, run: RunFolder, options: RunOptions, run_id: str | None = None
+    ) -> None:
+        super().__init__(counter, options.checkpoint_every)
         self.run = run
-        self.keep = keep
+        self.keep, self.keep_every = options.keep_checkpoints, options.keep_every
+        self.run_id = run_id
+        self.due = False
+        self.last_milestone = counter.low_level_steps // self.keep_every if self.keep_every else 0
 
     def save(self) -> Checkpoint:
+        milestone = False
+        if self.keep_every:
+            reached = self.counter.low_level_steps // self.keep_every
+            milestone, self.last_milestone = reached > self.last_milestone, max(reached, self.last_milestone)
+        self.due = False
         return save_checkpoint(
             self.model,
             self.run,
             self.counter.low_level_steps,
-            {"counters": self.counter.state(), "num_timesteps": self.model.num_timesteps},
+            {"counters": self.counter.state()},
             keep=self.keep,
+            run_id=self.run_id,
+            milestone=milestone,
         )
 
     def act(self) -> None:
-        self.save()
+        self.due = True
+
+    def _on_rollout_end(self) -> None:
+        if self.due:
+            self.save()
 
 
 class LowLevelProgressBar(BaseCallback):

@@ -1,79 +1,216 @@
-"""Atomic training checkpoints: model, replay buffer and counters, never half-written.
+"""Training checkpoints that are atomic, checked, and never run code when they are read.
 
-Where each file lies is :class:`~hytl_sb3.runs.folder.RunFolder`'s business. A checkpoint is written into a temporary folder that is renamed into place only when every
-file is complete, and ``latest.json`` is replaced atomically afterwards, so an interruption at
-any moment leaves the previous checkpoint intact and pointed to.
+A checkpoint (:class:`~hytl_sb3.runs.folder.Checkpoint`) holds
+
+* ``weights.pth``: the networks', optimizers' and temperatures' tensors (``torch.save`` of plain
+  tensors and numbers, read back with ``torch.load(..., weights_only=True)``);
+* ``replay_buffer.npz``: the filled rows of the replay buffer (read with ``allow_pickle=False``);
+* ``state.json``: the format tag, the run's id, the counters and schedules, the SHA-256 of each
+  file above, and a checksum of its own content.
+
+Reading a checkpoint rebuilds nothing from it: the model is made from the run's ``config.json``
+first, then the tensors, buffer rows and counters are copied into it. A checkpoint is intact when
+every checksum matches, it belongs to the run (its run id), its counters are sane and its buffer
+holds finite numbers; the tools use the newest intact one and say which ones they skipped.
+
+A checkpoint is written into a staging folder that is renamed into place only when every file
+is complete, and ``latest.json`` is replaced atomically afterwards, so an interruption at any
+moment leaves the previous checkpoint intact.
 """
 
 from __future__ import annotations
 
-import copy
+import hashlib
 import json
+import math
 import os
 import pickle
+import re
 import shutil
-import zipfile
+from collections import deque
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.utils import get_device
 
-from hytl_sb3.runs.folder import Checkpoint, RunError, RunFolder, write_json_atomic
+from hytl_sb3.runs.folder import Checkpoint, RunError, RunFolder, read_json_table, write_json_atomic
 
-#: Tag written into every checkpoint's state.json; anything else is a foreign checkpoint.
-CHECKPOINT_FORMAT = "hytl-checkpoint/1"
+#: Tag written into every checkpoint's state.json.
+CHECKPOINT_FORMAT = "hytl-checkpoint/2"
+#: The format of earlier versions, which stored pickled objects (never read).
+PICKLED_FORMATS = ("hytl-checkpoint/1",)
+#: The model attributes a checkpoint restores (counters and schedules; everything else comes
+#: from the run's configuration).
+TRAINING_STATE = (
+    "num_timesteps",
+    "_n_updates",
+    "_episode_num",
+    "_current_progress_remaining",
+    "_low_level_steps_to_train",
+)
+#: Largest counter a checkpoint may hold (a sanity bound: 10^12 low-level steps).
+MAX_COUNT = 10**12
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+_NAME = re.compile(r"step_\d{9}")
+
+#: Called with a checkpoint that was passed over and the reason.
+OnSkip = Callable[[Checkpoint, "CheckpointError"], None]
 
 
 class CheckpointError(RunError):
-    """A checkpoint is missing, corrupt, or was not written by this tool."""
+    """A checkpoint is missing, corrupt, foreign, or was not written by this tool."""
 
 
-_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
-def _map_buffer_arrays(buffer: ReplayBuffer, function: Any) -> ReplayBuffer:
-    """A shallow copy of ``buffer`` with ``function`` applied to each of its storage arrays."""
-    result = copy.copy(buffer)
+def _content_checksum(state: dict[str, Any]) -> str:
+    body = {key: value for key, value in state.items() if key != "checksum"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+# -- the replay buffer ---------------------------------------------------------------------------
+
+
+def _buffer_arrays(buffer: ReplayBuffer) -> dict[str, np.ndarray]:
+    """The buffer's storage arrays by name (``observations/state`` for a dict buffer's keys)."""
+    arrays: dict[str, np.ndarray] = {}
     for name in _BUFFER_ARRAYS:
         value = getattr(buffer, name, None)
         if isinstance(value, dict):
-            setattr(result, name, {key: function(array) for key, array in value.items()})
+            arrays.update({f"{name}/{key}": array for key, array in value.items()})
         elif isinstance(value, np.ndarray):
-            setattr(result, name, function(value))
-    return result
+            arrays[name] = value
+    return arrays
 
 
 def save_replay_buffer(buffer: ReplayBuffer, path: str | Path) -> None:
-    """Pickle only the filled part of a replay buffer.
+    """Write the filled rows of a replay buffer as a ``.npz`` archive of plain arrays.
 
-    SB3's ``save_replay_buffer`` pickles the whole preallocated storage: 384 MB for an empty 1e6
-    buffer of a HyTL task, at every checkpoint. This writes the first ``size()`` rows (all of
-    them once the buffer has wrapped); :func:`load_replay_buffer` restores the full capacity.
+    SB3's ``save_replay_buffer`` pickles the whole preallocated storage (384 MB for an empty 1e6
+    buffer of a HyTL task); this writes the first ``size()`` rows (all of them once the buffer
+    has wrapped) and the write position, and nothing that needs unpickling to read.
     """
     filled = buffer.buffer_size if buffer.full else buffer.pos
-    compact = _map_buffer_arrays(buffer, lambda array: array[:filled].copy())
+    arrays = {name: array[:filled] for name, array in _buffer_arrays(buffer).items()}
+    meta = np.array([buffer.pos, int(buffer.full), buffer.buffer_size], dtype=np.int64)
     with open(path, "wb") as handle:
-        pickle.dump(compact, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        np.savez(handle, __meta__=meta, **arrays)
 
 
 def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
-    """Load a buffer written by :func:`save_replay_buffer` into ``model`` at its full capacity."""
-    with open(path, "rb") as handle:
-        compact = pickle.load(handle)
-    if not isinstance(compact, ReplayBuffer):
-        raise CheckpointError(f"{path} does not hold a replay buffer")
+    """Copy a buffer written by :func:`save_replay_buffer` into ``model``'s replay buffer.
 
-    def expand(array: np.ndarray) -> np.ndarray:
-        full = np.zeros((compact.buffer_size, *array.shape[1:]), dtype=array.dtype)
-        full[: len(array)] = array
-        return full
+    :raises CheckpointError: if the archive does not fit the model's buffer (other spaces, more
+        rows than its capacity) or holds a non-finite number.
+    """
+    buffer = model.replay_buffer
+    if buffer is None:
+        raise CheckpointError("the model has no replay buffer to load into")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            stored = {name: archive[name] for name in archive.files}
+    except (OSError, ValueError, EOFError) as error:
+        raise CheckpointError(f"{path} is not a replay buffer archive: {error}") from error
+    meta = stored.pop("__meta__", None)
+    targets = _buffer_arrays(buffer)
+    if meta is None or meta.shape != (3,) or set(stored) != set(targets):
+        raise CheckpointError(f"{path} holds {sorted(stored)}, not the arrays of this model's buffer")
+    pos, full = int(meta[0]), bool(meta[1])
+    rows = {len(array) for array in stored.values()}
+    filled = buffer.buffer_size if full else pos
+    if (
+        rows != {filled}
+        or not 0 <= pos <= buffer.buffer_size
+        or (full and len(rows) and filled > buffer.buffer_size)
+    ):
+        raise CheckpointError(
+            f"{path}: {rows} rows at position {pos} do not fit a buffer of {buffer.buffer_size}"
+        )
+    for name, array in stored.items():
+        target = targets[name]
+        if array.shape[1:] != target.shape[1:] or array.dtype != target.dtype:
+            raise CheckpointError(
+                f"{path}: {name} is {array.dtype}{list(array.shape[1:])}, the model's buffer "
+                f"{target.dtype}{list(target.shape[1:])}"
+            )
+        if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array).all():
+            raise CheckpointError(f"{path}: {name} holds NaN or infinite values")
+    for name, array in stored.items():
+        targets[name][:filled] = array
+    buffer.pos, buffer.full = pos % buffer.buffer_size if full else pos, full
 
-    buffer = _map_buffer_arrays(compact, expand)
-    buffer.device = model.device
-    model.replay_buffer = buffer
+
+# -- the model's tensors and counters ------------------------------------------------------------
+
+
+def _variables(model: BaseAlgorithm) -> dict[str, th.Tensor]:
+    """The model's loose tensors that SB3 saves beside its state dicts (e.g. ``log_ent_coef``)."""
+    _, names = model._get_torch_save_params()
+    return {name: getattr(model, name) for name in names}
+
+
+def save_weights(model: BaseAlgorithm, path: str | Path) -> None:
+    """Write the state dicts of the model's modules and optimizers and its loose tensors."""
+    variables = {name: tensor.detach().cpu() for name, tensor in _variables(model).items()}
+    th.save({"parameters": model.get_parameters(), "variables": variables}, path)
+
+
+def load_weights(model: BaseAlgorithm, path: str | Path) -> None:
+    """Copy weights written by :func:`save_weights` into ``model`` (nothing is unpickled).
+
+    :raises CheckpointError: if the file is not such a file or does not fit the model.
+    """
+    try:
+        payload = th.load(path, map_location=get_device(model.device), weights_only=True)
+        model.set_parameters(payload["parameters"], exact_match=True, device=model.device)
+        with th.no_grad():
+            for name, tensor in _variables(model).items():
+                tensor.copy_(payload["variables"][name])
+    except (
+        pickle.UnpicklingError,
+        RuntimeError,
+        ValueError,
+        KeyError,
+        TypeError,
+        AttributeError,
+        EOFError,
+        OSError,
+    ) as error:
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise CheckpointError(f"{path} does not hold this model's weights: {message}") from error
+
+
+def training_state(model: BaseAlgorithm) -> dict[str, Any]:
+    """The counters and schedules of :data:`TRAINING_STATE`, and SB3's episode statistics."""
+    state = {name: getattr(model, name) for name in TRAINING_STATE if hasattr(model, name)}
+    state["ep_info_buffer"] = [dict(info) for info in (model.ep_info_buffer or [])]
+    state["ep_success_buffer"] = [bool(success) for success in (model.ep_success_buffer or [])]
+    return json.loads(json.dumps(state, default=float))
+
+
+def restore_training_state(model: BaseAlgorithm, state: dict[str, Any]) -> None:
+    """Set the attributes :func:`training_state` recorded (only those, and only numbers)."""
+    for name in TRAINING_STATE:
+        if name in state and hasattr(model, name):
+            setattr(model, name, type(getattr(model, name))(state[name]))
+    window = model._stats_window_size
+    model.ep_info_buffer = deque(state.get("ep_info_buffer", []), maxlen=window)
+    model.ep_success_buffer = deque(state.get("ep_success_buffer", []), maxlen=window)
+
+
+# -- writing, checking and choosing checkpoints --------------------------------------------------
 
 
 def save_checkpoint(
@@ -82,17 +219,25 @@ def save_checkpoint(
     low_level_steps: int,
     state: dict[str, Any],
     keep: int = 2,
+    run_id: str | None = None,
+    milestone: bool = False,
 ) -> Checkpoint:
     """Write a complete checkpoint for ``low_level_steps`` and point ``latest.json`` at it.
 
     :param model: the algorithm (its replay buffer is saved too when it has one)
     :param run: the run folder
     :param low_level_steps: the step count the checkpoint is named after
-    :param state: counters and schedules to restore on resume (JSON-serialisable)
-    :param keep: how many of the newest checkpoints to keep (older ones are deleted)
+    :param state: counters to restore on resume (JSON-serialisable); the model's own counters
+        (:func:`training_state`) are added
+    :param keep: how many of the newest intact checkpoints to keep (older ones are deleted;
+        milestones are never deleted)
+    :param run_id: the run's identity (from its ``config.json``)
+    :param milestone: keep this checkpoint whatever ``keep`` says
     :return: the checkpoint
     """
-    run = RunFolder(run) if not isinstance(run, RunFolder) else run
+    if keep < 1:
+        raise RunError(f"keep must be at least 1, got {keep}")
+    run = run if isinstance(run, RunFolder) else RunFolder(run)
     run.checkpoints_dir.mkdir(parents=True, exist_ok=True)
     final = run.checkpoint(low_level_steps)
     if final.path.is_dir() and run.latest_name() == final.name:
@@ -102,98 +247,211 @@ def save_checkpoint(
     staging = run.staging_checkpoint(low_level_steps)
     shutil.rmtree(staging.path, ignore_errors=True)
     staging.path.mkdir()
-    model.save(staging.model)
+    save_weights(model, staging.weights)
+    files = [staging.weights]
     if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
         save_replay_buffer(model.replay_buffer, staging.replay_buffer)
-    staging.state.write_text(
-        json.dumps(
-            {"format": CHECKPOINT_FORMAT, "low_level_steps": low_level_steps, **state}, indent=2, default=str
-        )
-    )
+        files.append(staging.replay_buffer)
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "run_id": run_id,
+        "low_level_steps": low_level_steps,
+        "milestone": milestone,
+        "model": training_state(model),
+        **state,
+        "files": {path.name: sha256(path) for path in files},
+    }
+    payload["checksum"] = _content_checksum(payload)
+    staging.state.write_text(json.dumps(payload, indent=2, default=str))
     shutil.rmtree(final.path, ignore_errors=True)
     os.replace(staging.path, final.path)
     write_json_atomic(run.latest_pointer, {"checkpoint": final.name})
-    for old in run.checkpoints()[:-keep]:
-        shutil.rmtree(old.path, ignore_errors=True)
+    _rotate(run, keep, run_id)
     return final
 
 
-def latest_checkpoint(run: RunFolder | str | Path) -> Checkpoint:
-    """The newest complete checkpoint of a run.
-
-    :raises CheckpointError: if the run has none, or ``latest.json`` is damaged.
-    """
-    run = RunFolder(run) if not isinstance(run, RunFolder) else run
-    pointer = run.latest_pointer
-    if not pointer.is_file():
-        raise CheckpointError(f"{str(run.path)!r} has no checkpoint (no {pointer})")
-    try:
-        name = json.loads(pointer.read_text())["checkpoint"]
-        return validate_checkpoint(run.checkpoints_dir / name)
-    except (json.JSONDecodeError, KeyError, TypeError, CheckpointError) as error:
-        # A damaged pointer or checkpoint: fall back to the newest complete one, if any.
-        for candidate in reversed(run.checkpoints()):
-            try:
-                return validate_checkpoint(candidate.path)
-            except CheckpointError:
-                continue
-        raise CheckpointError(f"{pointer} is corrupt and no complete checkpoint remains: {error}") from error
+def _rotate(run: RunFolder, keep: int, run_id: str | None) -> None:
+    """Keep the newest ``keep`` intact checkpoints and every intact milestone; delete the rest."""
+    intact = 0
+    for checkpoint in reversed(run.checkpoints()):
+        try:
+            state = validate_checkpoint(checkpoint.path, run_id)
+        except CheckpointError:
+            if intact >= keep:
+                shutil.rmtree(checkpoint.path, ignore_errors=True)
+            continue
+        if intact < keep:
+            intact += 1
+        elif not state.get("milestone"):
+            shutil.rmtree(checkpoint.path, ignore_errors=True)
 
 
-def validate_checkpoint(folder: str | Path) -> Checkpoint:
-    """The checkpoint in ``folder``, checked to be complete and written by this tool.
+def validate_checkpoint(folder: str | Path, run_id: str | None = None) -> dict[str, Any]:
+    """Check that ``folder`` is an intact checkpoint of this tool (of the run ``run_id``).
 
+    :return: its state
     :raises CheckpointError: naming what is missing or wrong.
     """
     checkpoint = Checkpoint(Path(folder))
-    folder, state_file, model_file = checkpoint.path, checkpoint.state, checkpoint.model
-    if not folder.is_dir() or not state_file.is_file() or not model_file.is_file():
-        raise CheckpointError(f"{folder} is not a checkpoint: it needs model.zip and state.json")
-    try:
-        state = json.loads(state_file.read_text())
-    except json.JSONDecodeError as error:
-        raise CheckpointError(f"{state_file} is corrupt: {error}") from error
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+    if not checkpoint.path.is_dir() or not checkpoint.state.is_file():
+        raise CheckpointError(f"{checkpoint.path} is not a checkpoint: it has no state.json")
+    state = read_json_table(checkpoint.state, CheckpointError)
+    found = state.get("format")
+    if found in PICKLED_FORMATS:
         raise CheckpointError(
-            f"{folder} is a foreign checkpoint: state.json has format {state.get('format') if isinstance(state, dict) else None!r}, "
-            f"expected {CHECKPOINT_FORMAT!r}"
+            f"{checkpoint.path} was written by an earlier version of hytl (format {found!r}), whose "
+            "checkpoints need unpickling, which runs code from the file; this version does not read "
+            "them. If you trust the file, load its model.zip with HybridSAC.load yourself"
         )
-    try:
-        with zipfile.ZipFile(model_file) as archive:
-            if "data" not in archive.namelist():
-                raise CheckpointError(f"{model_file} is not a Stable-Baselines3 model (no 'data' entry)")
-            damaged = archive.testzip()
-    except zipfile.BadZipFile as error:
-        raise CheckpointError(f"{model_file} is corrupt: {error}") from error
-    if damaged is not None:
-        raise CheckpointError(f"{model_file} is corrupt: entry {damaged!r} fails its checksum")
-    return checkpoint
+    if found != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{checkpoint.path} is a foreign checkpoint: format {found!r}, expected {CHECKPOINT_FORMAT!r}"
+        )
+    if state.get("checksum") != _content_checksum(state):
+        raise CheckpointError(f"{checkpoint.state} is corrupt: its content does not match its checksum")
+    if run_id is not None and state.get("run_id") != run_id:
+        raise CheckpointError(f"{checkpoint.path} belongs to another run (run id {state.get('run_id')!r})")
+    _check_counters(checkpoint, state)
+    files = state.get("files")
+    if not isinstance(files, dict) or checkpoint.weights.name not in files:
+        raise CheckpointError(f"{checkpoint.state} lists no weights file")
+    for name, digest in files.items():
+        path = checkpoint.path / str(name)
+        if Path(str(name)).name != name or not path.is_file():
+            raise CheckpointError(f"{checkpoint.path} is missing {name}")
+        if sha256(path) != digest:
+            raise CheckpointError(f"{path} is corrupt or was replaced: its SHA-256 does not match state.json")
+    return state
+
+
+def _check_counters(checkpoint: Checkpoint, state: dict[str, Any]) -> None:
+    def count(value: Any, what: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_COUNT:
+            raise CheckpointError(f"{checkpoint.state}: {what} is {value!r}, not a count")
+        return value
+
+    steps = count(state.get("low_level_steps"), "low_level_steps")
+    if checkpoint.name != f"step_{steps:09d}":
+        raise CheckpointError(
+            f"{checkpoint.state} records {steps} low-level steps, not those of {checkpoint.name}"
+        )
+    counters = state.get("counters", {})
+    model = state.get("model", {})
+    if not isinstance(counters, dict) or not isinstance(model, dict):
+        raise CheckpointError(f"{checkpoint.state}: counters and model must be tables")
+    for name in ("low_level_steps", "primitive_calls", "episodes"):
+        if name in counters:
+            count(counters[name], f"counters.{name}")
+    if counters.get("low_level_steps", steps) != steps:
+        raise CheckpointError(f"{checkpoint.state}: its counters disagree with its step count")
+    for name in ("num_timesteps", "_n_updates", "_episode_num"):
+        if name in model:
+            count(model[name], f"model.{name}")
+    for name in ("_current_progress_remaining", "_low_level_steps_to_train"):
+        value = model.get(name, 0.0)
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise CheckpointError(f"{checkpoint.state}: model.{name} is {value!r}, not a finite number")
+
+
+def _candidates(run: RunFolder) -> list[Checkpoint]:
+    """The run's checkpoints newest first, ``latest.json``'s first when it names one of them."""
+    found = list(reversed(run.checkpoints()))
+    name = run.latest_name()
+    if name is not None and _NAME.fullmatch(name):
+        pointed = [checkpoint for checkpoint in found if checkpoint.name == name]
+        found = pointed + [checkpoint for checkpoint in found if checkpoint.name != name]
+    return found
+
+
+def newest_intact(
+    run: RunFolder | str | Path,
+    run_id: str | None = None,
+    on_skip: OnSkip | None = None,
+    load: Callable[[Checkpoint, dict[str, Any]], Any] | None = None,
+) -> tuple[Checkpoint, dict[str, Any]]:
+    """The newest intact checkpoint of a run and its state.
+
+    ``latest.json`` names the newest one; when it is missing, damaged or points elsewhere, the
+    run's own ``checkpoints/`` folder is scanned. A checkpoint that fails its checks (or whose
+    ``load`` raises :class:`CheckpointError`) is passed over and reported to ``on_skip``.
+
+    :raises CheckpointError: if none is intact, with each one's reason.
+    """
+    run = run if isinstance(run, RunFolder) else RunFolder(run)
+    reasons = []
+    for checkpoint in _candidates(run):
+        try:
+            state = validate_checkpoint(checkpoint.path, run_id)
+            if load is not None:
+                load(checkpoint, state)
+            return checkpoint, state
+        except CheckpointError as error:
+            reasons.append(f"{checkpoint.name}: {error}")
+            if on_skip is not None:
+                on_skip(checkpoint, error)
+    if not reasons:
+        raise CheckpointError(f"{str(run.path)!r} has no checkpoint")
+    raise CheckpointError(f"{run} has no intact checkpoint ({'; '.join(reasons)})")
+
+
+def latest_checkpoint(run: RunFolder | str | Path, run_id: str | None = None) -> Checkpoint:
+    """The newest intact checkpoint of a run (see :func:`newest_intact`)."""
+    return newest_intact(run, run_id)[0]
 
 
 def read_state(checkpoint: Checkpoint | str | Path) -> dict[str, Any]:
-    """The counters and schedules saved with a checkpoint."""
-    path = checkpoint.path if isinstance(checkpoint, Checkpoint) else checkpoint
-    return json.loads(validate_checkpoint(path).state.read_text())
+    """The counters and schedules saved with a checkpoint (checked by :func:`validate_checkpoint`)."""
+    return validate_checkpoint(checkpoint.path if isinstance(checkpoint, Checkpoint) else checkpoint)
 
 
-def model_file(run: RunFolder, checkpoint: str | None = None) -> Path:
-    """The model file to load from a run: the final model, else the newest checkpoint's.
+def load_checkpoint(
+    model: BaseAlgorithm, checkpoint: Checkpoint, state: dict[str, Any], replay_buffer: bool = True
+) -> None:
+    """Copy a validated checkpoint's weights and counters, and its buffer, into ``model``.
 
-    :param checkpoint: instead, a checkpoint folder or model file, or a checkpoint's step count
-    :raises RunError: naming the run's checkpoints when the one asked for is not there
+    :param replay_buffer: load the replay buffer too (training); ``False`` for evaluation
+    :raises CheckpointError: if a file does not fit the model, or the buffer is missing or holds
+        a non-finite number
     """
-    if checkpoint is not None:
-        candidate = run.checkpoint(int(checkpoint)).path if checkpoint.isdigit() else Path(checkpoint)
-        if candidate.is_file():
-            return candidate
-        try:
-            return validate_checkpoint(candidate).model
-        except CheckpointError as error:
-            available = [found.name for found in run.checkpoints()]
-            raise RunError(f"{error}; checkpoints of this run: {', '.join(available) or 'none'}") from error
-    if run.final_model.is_file():
-        return run.final_model
-    try:
-        return latest_checkpoint(run).model
-    except CheckpointError as error:
-        raise RunError(f"{run} has neither {run.FINAL_MODEL} nor a checkpoint: {error}") from error
+    load_weights(model, checkpoint.weights)
+    restore_training_state(model, state.get("model", {}))
+    if not replay_buffer or not isinstance(model, OffPolicyAlgorithm):
+        return
+    if checkpoint.replay_buffer.name not in state.get("files", {}):
+        raise CheckpointError(f"{checkpoint.path} has no replay buffer")
+    load_replay_buffer(model, checkpoint.replay_buffer)
+
+
+def remove_staging(run: RunFolder) -> list[Path]:
+    """Delete what a killed write left behind (staging checkpoints and temporary files)."""
+    leftovers: list[Path] = []
+    for folder in (run.checkpoints_dir, run.path):
+        if folder.is_dir():
+            leftovers += [path for path in folder.iterdir() if path.name.startswith((".step_", ".tmp_"))]
+            leftovers += [
+                path for path in folder.iterdir() if path.name.endswith(".tmp") and path.name.startswith(".")
+            ]
+    for path in leftovers:
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    return leftovers
+
+
+def checkpoint_for(run: RunFolder, checkpoint: str) -> Checkpoint:
+    """The checkpoint a user names: a step count or a checkpoint folder.
+
+    :raises RunError: naming the run's checkpoints when it is not there
+    """
+    folder = run.checkpoint(int(checkpoint)).path if checkpoint.isdigit() else Path(checkpoint)
+    if not folder.is_dir():
+        available = [found.name for found in run.checkpoints()]
+        raise RunError(
+            f"no checkpoint {checkpoint!r}; checkpoints of this run: {', '.join(available) or 'none'}"
+        )
+    return Checkpoint(folder)
+
+
+def names(checkpoints: Iterable[Checkpoint]) -> str:
+    return ", ".join(checkpoint.name for checkpoint in checkpoints) or "none"

@@ -31,6 +31,14 @@ def _make_flat_env(
     )
 
 
+def _probe(env_id: str, env_kwargs: dict[str, Any] | None) -> None:
+    """Build the env once in this process, so that its error is raised here."""
+    try:
+        gymnasium.make(env_id, **dict(env_kwargs or {})).close()
+    except (ValueError, TypeError) as error:
+        raise RunError(f"cannot make {env_id} with env kwargs {env_kwargs or {}}: {error}") from error
+
+
 def make_vec_env(
     env_id: str,
     preset: MethodPreset,
@@ -52,7 +60,16 @@ def make_vec_env(
     factory: Callable[[], gymnasium.Env] = functools.partial(
         _make_flat_env, env_id, preset.primitives, dict(env_kwargs or {}), use_subprocesses
     )
-    env: VecEnv = SubprocVecEnv([factory] * n_envs) if use_subprocesses else DummyVecEnv([factory] * n_envs)
+    try:
+        env: VecEnv = (
+            SubprocVecEnv([factory] * n_envs) if use_subprocesses else DummyVecEnv([factory] * n_envs)
+        )
+    except (ValueError, TypeError, EOFError, ConnectionError) as error:
+        # A bad env kwarg (an unknown name, a value the env refuses); in a subprocess the worker
+        # dies and the pipe breaks, so the error is retold from a probe in this process.
+        if use_subprocesses and isinstance(error, EOFError | ConnectionError):
+            _probe(env_id, env_kwargs)
+        raise RunError(f"cannot make {env_id} with env kwargs {env_kwargs or {}}: {error}") from error
     if seed is not None:
         env.seed(seed)
     return env

@@ -2,23 +2,28 @@
 
 A run folder written by ``hytl-train`` (:func:`hytl_sb3.runs.train_run`) holds::
 
-    config.json                     the resolved options and preset, package versions, command line
+    config.json                     the run's id, resolved options and preset, versions, command line
+    .lock                           held (flock) by the one process that trains the run
     logs/session_K/                 SB3's progress.csv and TensorBoard events of each (resumed) session
     evaluations.csv                 the periodic deterministic evaluations (low-level steps on the x-axis)
-    checkpoints/step_000012000/     an atomic checkpoint (see hytl_sb3.runs.checkpoints):
-                 .../model.zip          the model
-                 .../replay_buffer.pkl  the filled part of the replay buffer
-                 .../state.json         counters, schedules and the format tag
-    checkpoints/latest.json         the name of the newest complete checkpoint
-    final_model.zip                 the model at the end of training
+    checkpoints/step_000012000/     a checked checkpoint (see hytl_sb3.runs.checkpoints):
+                 .../weights.pth        the networks' and optimizers' tensors
+                 .../replay_buffer.npz  the filled part of the replay buffer
+                 .../state.json         counters, schedules, run id, checksums
+    checkpoints/latest.json         the name of the newest checkpoint
+    final_model.zip                 the model at the end of training, as an SB3 zip file, for
+                                    ``HybridSAC.load`` (the tools read the last checkpoint instead)
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
+import fcntl
 import json
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +36,20 @@ class RunError(ValueError):
 
     The command-line tools print it as one line and exit with status 2.
     """
+
+
+def read_json_table(path: Path, error: type[RunError] = RunError) -> dict[str, Any]:
+    """The JSON object in ``path``.
+
+    :raises error: (a :class:`RunError`) if the file is not JSON or holds something else
+    """
+    try:
+        table = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as cause:
+        raise error(f"{path} is corrupt: {cause}") from cause
+    if not isinstance(table, dict):
+        raise error(f"{path} is corrupt: it holds no table of options")
+    return table
 
 
 def write_json_atomic(path: Path, payload: Any) -> None:
@@ -51,9 +70,9 @@ class Checkpoint:
 
     path: Path
 
-    model = _child("model.zip", "The model (an SB3 zip file).")
-    replay_buffer = _child("replay_buffer.pkl", "The filled part of the replay buffer.")
-    state = _child("state.json", "Counters, schedules and the format tag.")
+    weights = _child("weights.pth", "The tensors of the model's networks, optimizers and temperatures.")
+    replay_buffer = _child("replay_buffer.npz", "The filled part of the replay buffer.")
+    state = _child("state.json", "Counters, schedules, the run id and the files' checksums.")
 
     @property
     def name(self) -> str:
@@ -94,6 +113,7 @@ class RunFolder:
     checkpoints_dir = _child("checkpoints", "The checkpoint folders and ``latest.json``.")
     latest_pointer = _child("checkpoints/latest.json", "The name of the newest complete checkpoint.")
     logs_dir = _child("logs", "SB3's logs, one ``session_K`` folder per session.")
+    lock_file = _child(".lock", "The lock the training process holds, with its PID.")
 
     def checkpoint(self, low_level_steps: int) -> Checkpoint:
         """The checkpoint named after a low-level step count (it may not exist)."""
@@ -144,16 +164,54 @@ class RunFolder:
         """The ``config.json`` of the run, or a :class:`RunError` saying what is wrong."""
         if not self.is_run():
             raise RunError(f"{str(self.path)!r} is not a run folder of hytl-train (no {self.CONFIG})")
-        try:
-            config = json.loads(self.config_file.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as error:
-            raise RunError(f"{self.config_file} is corrupt: {error}") from error
-        if not isinstance(config, dict):
-            raise RunError(f"{self.config_file} is corrupt: it holds no table of options")
-        return config
+        return read_json_table(self.config_file)
 
     def write_config(self, config: dict[str, Any]) -> None:
         write_json_atomic(self.config_file, config)
+
+    def create_config(self, config: dict[str, Any]) -> None:
+        """Write ``config.json`` only if there is none (atomically: ``link`` refuses to overwrite).
+
+        :raises RunError: if the folder already holds a run
+        """
+        staging = self.temporary(self.config_file)
+        staging.write_text(json.dumps(config, indent=2, sort_keys=True, default=str))
+        try:
+            os.link(staging, self.config_file)
+        except FileExistsError:
+            raise RunError(f"{self} already holds a run; continue it with --resume {self}") from None
+        finally:
+            staging.unlink(missing_ok=True)
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the run folder's exclusive lock (``flock`` on ``.lock``) for the ``with`` block.
+
+        The operating system releases it when the process ends, however it ends.
+
+        :raises RunError: at once, naming the holder's PID, if another process holds it
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        handle = open(self.lock_file, "a+")  # noqa: SIM115 (held for the whole block)
+        try:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as error:
+                if error.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                    raise RunError(f"cannot lock {self.lock_file}: {error}") from error
+                handle.seek(0)
+                holder = handle.read().strip() or "unknown"
+                raise RunError(
+                    f"{self} is being trained by another process (PID {holder}); "
+                    "wait for it to finish or stop it first"
+                ) from None
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"{os.getpid()}\n")
+            handle.flush()
+            yield
+        finally:
+            handle.close()
 
     def read_evaluations(self) -> dict[str, np.ndarray]:
         """The columns of ``evaluations.csv`` as float arrays (empty when there is none)."""

@@ -68,7 +68,17 @@ class RunOptions:
     checkpoint_every: int | None = field(
         default=None, metadata={"help": "low-level steps between checkpoints (default steps/10)"}
     )
-    keep_checkpoints: int = field(default=2, metadata={"help": "newest checkpoints to keep (default 2)"})
+    keep_checkpoints: int = field(
+        default=2, metadata={"help": "newest intact checkpoints to keep (default 2)"}
+    )
+    keep_every: int | None = field(
+        default=None,
+        metadata={
+            "help": "also keep the first checkpoint after every N low-level steps, as a milestone "
+            "(default: none)",
+            "metavar": "N",
+        },
+    )
     vec_env: VecEnvKind = field(
         default="auto", metadata={"help": "vector env kind (default auto: subprocesses when n_envs > 1)"}
     )
@@ -119,6 +129,7 @@ class RunOptions:
             "eval_episodes",
             "checkpoint_every",
             "keep_checkpoints",
+            "keep_every",
         ):
             value = getattr(self, name)
             if value is not None and value <= 0:

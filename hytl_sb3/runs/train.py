@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import shutil
 import signal
 import sys
 import types
+import uuid
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -30,10 +32,11 @@ from hytl_sb3.runs.callbacks import (
     PeriodicEvaluation,
     store_pending_transition,
 )
-from hytl_sb3.runs.checkpoints import Checkpoint, latest_checkpoint, load_replay_buffer, read_state
+from hytl_sb3.runs.checkpoints import load_checkpoint, newest_intact, remove_staging
 from hytl_sb3.runs.envs import make_vec_env
 from hytl_sb3.runs.folder import RunError, RunFolder
-from hytl_sb3.runs.options import RunOptions, package_versions, preset_from_json, preset_to_json
+from hytl_sb3.runs.models import read_run, report_skipped
+from hytl_sb3.runs.options import RunOptions, package_versions, preset_to_json
 
 #: Periodic evaluations start their episodes from ``EVAL_SEED_OFFSET + seed``.
 EVAL_SEED_OFFSET = 10_000
@@ -49,15 +52,6 @@ def _now() -> str:
     return datetime.datetime.now().isoformat(timespec="seconds")
 
 
-def run_options_of(config: dict[str, Any]) -> RunOptions:
-    """The :class:`RunOptions` recorded in a run's ``config.json``."""
-    names = set(RunOptions.names()) - {"env"}
-    return RunOptions.from_mapping(
-        {"env": config.get("env_id"), **{key: config[key] for key in names if key in config}},
-        where="config.json",
-    )
-
-
 def train_run(
     run: RunFolder,
     options: RunOptions,
@@ -66,8 +60,13 @@ def train_run(
     command: Sequence[str] | None = None,
     threads: int | None = None,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> RunFolder:
     """Start a run in a new run folder and train it to its budget.
+
+    The folder is locked for the whole run. ``config.json`` is written only once the envs and
+    the model are built, so a run whose set-up fails leaves nothing that blocks the corrected
+    command.
 
     :param run: the run folder to create (it must not hold a run)
     :param options: the run options (checked and completed with :meth:`RunOptions.resolved`)
@@ -75,25 +74,44 @@ def train_run(
     :param command: the command line recorded in ``config.json`` (default ``sys.argv``)
     :param threads: torch threads of this process (``None``: leave torch's setting)
     :param progress: show a progress bar
-    :raises RunError: for bad options or a folder that already holds a run
+    :param overwrite: replace a run that has no checkpoint yet (a run with one is never replaced)
+    :raises RunError: for bad options, a folder that holds a run, or one another process trains
     :raises Interrupted: when a signal stopped training (a checkpoint was written)
     """
     options = options.resolved()
-    if run.is_run():
-        raise RunError(f"{run} already holds a run; continue it with --resume {run} or pick a new --out")
     preset = dataclasses.replace(preset, seed=options.seed)
-    config = {
-        **{key: value for key, value in options.as_dict().items() if key != "env"},
-        "env_id": options.env,
-        "algo": preset.name,
-        "preset": preset_to_json(preset),
-        "versions": package_versions(),
-        "command": list(command if command is not None else sys.argv),
-        "created": _now(),
-    }
-    run.path.mkdir(parents=True, exist_ok=True)
-    run.write_config(config)
-    return _train_session(run, options, preset, None, {}, threads, progress)
+    created = not run.path.exists()
+    try:
+        with run.lock():
+            if run.is_run():
+                if not overwrite:
+                    raise RunError(
+                        f"{run} already holds a run; continue it with --resume {run}, pick a new --out, "
+                        "or replace it with --overwrite if it has no checkpoint"
+                    )
+                if run.checkpoints():
+                    raise RunError(f"{run} holds checkpoints: --overwrite replaces only a run without one")
+                _clear(run)
+            remove_staging(run)
+            config = {
+                **{key: value for key, value in options.as_dict().items() if key != "env"},
+                "env_id": options.env,
+                "algo": preset.name,
+                "run_id": uuid.uuid4().hex,
+                "preset": preset_to_json(preset),
+                "versions": package_versions(),
+                "command": list(command if command is not None else sys.argv),
+                "created": _now(),
+            }
+            with _Session(options, preset, threads) as session:
+                session.model = make_model(preset, session.env)
+                run.create_config(config)
+                session.train(run, config["run_id"], {}, progress, resumed=False)
+    except BaseException:
+        if created and not run.is_run():
+            shutil.rmtree(run.path, ignore_errors=True)  # a set-up that failed: nothing to keep
+        raise
+    return run
 
 
 def resume_run(
@@ -104,31 +122,57 @@ def resume_run(
     threads: int | None = None,
     progress: bool = True,
 ) -> RunFolder:
-    """Continue a run from its newest complete checkpoint with its recorded configuration.
+    """Continue a run from its newest intact checkpoint with its recorded configuration.
+
+    Checkpoints that fail their checks are passed over, each with its reason on stderr.
+    ``config.json`` records the new session only once the checkpoint is loaded.
 
     :param steps: a new low-level budget (``None``: the recorded one)
-    :raises RunError: if the folder holds no run or no usable checkpoint
+    :raises RunError: if the folder holds no run, a damaged configuration, or no intact checkpoint,
+        or another process trains it
     :raises Interrupted: when a signal stopped training (a checkpoint was written)
     """
-    config = run.read_config()
-    if steps is not None:
-        config["steps"] = steps
-    try:
-        checkpoint = latest_checkpoint(run)
-        state = read_state(checkpoint)
-        options = run_options_of(config).resolved()
-        preset = preset_from_json(config.get("preset", {}))
-    except RunError as error:
-        raise RunError(f"cannot resume {run}: {error}") from error
-    config.setdefault("resumed", []).append(
-        {
-            "from_low_level_steps": state["low_level_steps"],
-            "command": list(command if command is not None else sys.argv),
-            "time": _now(),
-        }
-    )
-    run.write_config(config)
-    return _train_session(run, options, preset, checkpoint, state, threads, progress)
+    with run.lock():
+        try:
+            config, options, preset, run_id = read_run(run, steps)
+        except RunError as error:
+            raise RunError(f"cannot resume {error}") from error
+        remove_staging(run)
+        with _Session(options, preset, threads) as session:
+            model = session.model = make_model(preset, session.env)
+            try:
+                checkpoint, state = newest_intact(
+                    run,
+                    run_id,
+                    on_skip=report_skipped("hytl-train"),
+                    load=lambda checkpoint, state: load_checkpoint(model, checkpoint, state),
+                )
+            except RunError as error:
+                raise RunError(f"cannot resume {run}: {error}") from error
+            config.setdefault("resumed", []).append(
+                {
+                    "from_low_level_steps": state["low_level_steps"],
+                    "checkpoint": checkpoint.name,
+                    "command": list(command if command is not None else sys.argv),
+                    "time": _now(),
+                }
+            )
+            if steps is not None:
+                config["steps"] = steps
+            run.write_config(config)
+            session.train(run, run_id, state, progress, resumed=True)
+    return run
+
+
+def _clear(run: RunFolder) -> None:
+    """Empty a run folder (but its lock, which this process holds)."""
+    for path in run.path.iterdir():
+        if path == run.lock_file:
+            continue
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
 
 @contextmanager
@@ -163,49 +207,49 @@ def _stop_on_signal() -> Iterator[tuple[BaseCallback, types.SimpleNamespace]]:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
-def _model(
-    run: RunFolder, options: RunOptions, preset: MethodPreset, env: Any, checkpoint: Checkpoint | None
-) -> HybridSAC:
-    """A new model, or the checkpoint's with its replay buffer, logging to a new session folder."""
-    if checkpoint is None:
-        model = make_model(preset, env)
-    else:
-        model = HybridSAC.load(checkpoint.model, env=env, device=preset.device)
-        if checkpoint.replay_buffer.is_file():
-            load_replay_buffer(model, checkpoint.replay_buffer)
-    session, log_dir = run.next_session()
-    model.set_logger(configure(str(log_dir), ["csv", "tensorboard"]))
-    if checkpoint is not None:
-        # A resumed session draws fresh episodes and noise (not the first session's again).
-        model.set_random_seed(options.seed + SESSION_SEED_STRIDE * session)
-        env.seed(options.seed + SESSION_SEED_STRIDE * session)
-    return model
+class _Session:
+    """One training session: its envs and model, trained to the budget, the envs closed after."""
 
+    def __init__(self, options: RunOptions, preset: MethodPreset, threads: int | None) -> None:
+        if threads:
+            th.set_num_threads(threads)
+        self.options = options
+        self.env = make_vec_env(
+            options.env, preset, options.n_envs, options.seed, options.env_kwargs, options.vec_env
+        )
+        try:
+            self.eval_env = make_vec_env(options.env, preset, 1, None, options.env_kwargs, "dummy")
+        except BaseException:
+            self.env.close()
+            raise
+        self.model: HybridSAC | None = None
 
-def _train_session(
-    run: RunFolder,
-    options: RunOptions,
-    preset: MethodPreset,
-    checkpoint: Checkpoint | None,
-    state: dict[str, Any],
-    threads: int | None,
-    progress: bool,
-) -> RunFolder:
-    if threads:
-        th.set_num_threads(threads)
-    env = make_vec_env(options.env, preset, options.n_envs, options.seed, options.env_kwargs, options.vec_env)
-    eval_env = make_vec_env(options.env, preset, 1, None, options.env_kwargs, "dummy")
-    try:
-        model = _model(run, options, preset, env, checkpoint)
-        if checkpoint is not None:
-            # Evaluations made after the checkpoint belong to a history this session replaces.
+    def __enter__(self) -> _Session:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.env.close()
+        self.eval_env.close()
+
+    def train(
+        self, run: RunFolder, run_id: str, state: dict[str, Any], progress: bool, resumed: bool
+    ) -> None:
+        options, model, env = self.options, self.model, self.env
+        assert model is not None
+        session, log_dir = run.next_session()
+        model.set_logger(configure(str(log_dir), ["csv", "tensorboard"]))
+        if resumed:
+            # A resumed session draws fresh episodes and noise (not the first session's again),
+            # and evaluations made after the checkpoint belong to a history it replaces.
+            model.set_random_seed(options.seed + SESSION_SEED_STRIDE * session)
+            env.seed(options.seed + SESSION_SEED_STRIDE * session)
             run.truncate_evaluations(state["low_level_steps"])
         counter = LowLevelStepCounter(options.steps, state.get("counters"))
-        checkpoints = PeriodicCheckpoint(counter, options.checkpoint_every, run, options.keep_checkpoints)
+        checkpoints = PeriodicCheckpoint(counter, run, options, run_id)
         evaluation = PeriodicEvaluation(
             counter,
             options.eval_every,
-            eval_env,
+            self.eval_env,
             options.eval_episodes,
             run,
             seed=EVAL_SEED_OFFSET + options.seed,
@@ -220,7 +264,7 @@ def _train_session(
                     # Every primitive call takes >= 1 low-level step, so `remaining` calls is an upper
                     # bound; the counter stops training when the low-level budget is spent.
                     model.learn(
-                        remaining, callback=callbacks, log_interval=1, reset_num_timesteps=checkpoint is None
+                        remaining, callback=callbacks, log_interval=1, reset_num_timesteps=not resumed
                     )
                 except KeyboardInterrupt:
                     if received.aborted or received.signal is None:
@@ -242,7 +286,3 @@ def _train_session(
             f"hytl-train: {counter.low_level_steps} low-level steps, {counter.primitive_calls} primitive calls, "
             f"{counter.episodes} episodes, recent success rate {counter.success_rate:.2f}; run folder {run}"
         )
-    finally:
-        env.close()
-        eval_env.close()
-    return run

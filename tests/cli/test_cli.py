@@ -12,35 +12,25 @@ import time
 from pathlib import Path
 
 import matplotlib.image
+import numpy as np
 import pytest
 
 from hytl_sb3.cli import evaluate, explain, plot
 from hytl_sb3.cli.train import train
 from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
 
-#: Small networks and budgets: the tests check the plumbing, not learning.
-TINY = [
-    "--learning-starts", "10",
-    "--batch-size", "32",
-    "--buffer-size", "5000",
-    "--net-arch", "32,32",
-    "--transformer-kwargs", "{d_model: 16, n_heads: 2, n_layers: 1, dim_feedforward: 32}",
-    "--eval-episodes", "1",
-    "--no-progress",
-]  # fmt: skip
 
-
-def _train(tmp: Path, algo: str, seed: int, steps: int = 200) -> Path:
+def _train(tmp: Path, algo: str, seed: int, tiny: list[str], steps: int = 200) -> Path:
     out = tmp / f"{algo}-{seed}"
     arguments = ["--env", "HyTL-Lift-v0", "--algo", algo, "--steps", str(steps), "--seed", str(seed)]
-    train([*arguments, "--out", str(out), "--eval-every", "100", "--checkpoint-every", "100", *TINY])
+    train([*arguments, "--out", str(out), "--eval-every", "100", "--checkpoint-every", "100", *tiny])
     return out
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Path]:
+def runs(tmp_path_factory: pytest.TempPathFactory, tiny: list[str]) -> dict[tuple[str, int], Path]:
     tmp = tmp_path_factory.mktemp("runs")
-    return {(algo, seed): _train(tmp, algo, seed) for algo in ("hytl", "maple") for seed in (0, 1)}
+    return {(algo, seed): _train(tmp, algo, seed, tiny) for algo in ("hytl", "maple") for seed in (0, 1)}
 
 
 def _image_size(path: Path) -> tuple[int, int]:
@@ -111,11 +101,11 @@ def test_train_refuses_bad_options_at_once(tmp_path: Path, capsys: pytest.Captur
     assert not (tmp_path / "never").exists()
 
 
-def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path) -> None:
+def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path, tiny: list[str]) -> None:
     out = tmp_path / "interrupted"
     command = [sys.executable, "-m", "hytl_sb3.cli.train", "--env", "HyTL-Lift-v0", "--algo", "maple"]
     command += ["--steps", "100000", "--seed", "3", "--out", str(out), "--checkpoint-every", "60"]
-    command += ["--eval-every", "100000", *TINY]
+    command += ["--eval-every", "100000", *tiny]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 120
@@ -141,15 +131,11 @@ def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path) -> Non
     resumed_state = read_state(latest_checkpoint(out))
     resumed = resumed_state["counters"]
     # SB3's own step count and the replay buffer continue too (not restarted from zero)
-    assert resumed_state["num_timesteps"] == interrupted_state["num_timesteps"] + (
+    assert resumed_state["model"]["num_timesteps"] == interrupted_state["model"]["num_timesteps"] + (
         resumed["primitive_calls"] - interrupted["primitive_calls"]
     )
-    from hytl_sb3.hybrid_sac import HybridSAC
-    from hytl_sb3.runs.checkpoints import load_replay_buffer
-
-    final = HybridSAC.load(latest_checkpoint(out).model)
-    load_replay_buffer(final, latest_checkpoint(out).replay_buffer)
-    assert final.replay_buffer.size() == resumed["primitive_calls"]
+    with np.load(latest_checkpoint(out).replay_buffer, allow_pickle=False) as buffer:
+        assert len(buffer["rewards"]) == resumed["primitive_calls"]  # no transition lost
     assert resumed["low_level_steps"] >= budget
     assert resumed["primitive_calls"] > interrupted["primitive_calls"]
     assert resumed["episodes"] >= interrupted["episodes"]
@@ -191,7 +177,7 @@ def test_eval_writes_json_and_sketch(runs: dict[tuple[str, int], Path], tmp_path
         assert key in written
     assert 0.0 <= written["compositionality"] <= 1.0
     assert written["episodes_detail"][0]["waypoints"] is not None  # hytl plans waypoints
-    assert report["model"].endswith(f"step_{int(early):09d}/model.zip")
+    assert report["model"].endswith(f"step_{int(early):09d}")
     width, height = _image_size(tmp_path / "action_sketch.png")
     assert width > height
 
@@ -264,12 +250,12 @@ def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
         resolve(["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "bad.yaml")])
 
 
-def test_profile_sets_learning_fields_under_the_command_line(tmp_path: Path) -> None:
+def test_profile_sets_learning_fields_under_the_command_line(tmp_path: Path, tiny: list[str]) -> None:
     from hytl_sb3.presets import PROFILES
 
     out = tmp_path / "cpu"
     arguments = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--profile", "cpu", "--steps", "150"]
-    train([*arguments, "--out", str(out), "--eval-every", "150", *TINY])
+    train([*arguments, "--out", str(out), "--eval-every", "150", *tiny])
     config = json.loads((out / "config.json").read_text())
     assert config["profile"] == "cpu"
     preset = config["preset"]
@@ -280,12 +266,12 @@ def test_profile_sets_learning_fields_under_the_command_line(tmp_path: Path) -> 
         train([*arguments[:-4], "--profile", "laptop", "--steps", "150", "--out", str(tmp_path / "x")])
 
 
-def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path) -> None:
+def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path, tiny: list[str]) -> None:
     # Asking a SubprocVecEnv worker for an attribute its env lacks kills the worker: make_model
     # and HybridSAC.load must ask the real envs only for what they have.
     out = tmp_path / "stack"
     arguments = ["--env", "HyTL-Stack-v0", "--algo", "hytl", "--n-envs", "2", "--vec-env", "subproc"]
-    train([*arguments, "--steps", "300", "--out", str(out), "--eval-every", "300", *TINY])
+    train([*arguments, "--steps", "300", "--out", str(out), "--eval-every", "300", *tiny])
     assert read_state(latest_checkpoint(out))["counters"]["low_level_steps"] >= 300
     train(["--resume", str(out), "--steps", "600", "--no-progress"])
     state = read_state(latest_checkpoint(out))

@@ -1,86 +1,243 @@
-"""Atomic checkpoints: round trip, interrupted writes, corrupt and foreign checkpoints."""
+"""Checkpoints: round trip, nothing unpickled, every kind of damage detected, rotation, fallback."""
 
 from __future__ import annotations
 
+import io
 import json
-import zipfile
+import pickle
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3 import SAC
 
+from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.checkpoints import (
     CheckpointError,
+    _content_checksum,
     latest_checkpoint,
-    load_replay_buffer,
+    load_checkpoint,
+    newest_intact,
     read_state,
+    remove_staging,
     save_checkpoint,
+    sha256,
+    validate_checkpoint,
 )
+
+RUN_ID = "run-a"
+
+
+def _sac(seed: int = 0) -> SAC:
+    return SAC("MlpPolicy", "Pendulum-v1", learning_starts=20, batch_size=16, buffer_size=500, seed=seed)
 
 
 @pytest.fixture(scope="module")
 def model() -> SAC:
-    model = SAC("MlpPolicy", "Pendulum-v1", learning_starts=20, batch_size=16, buffer_size=500, seed=0)
+    model = _sac()
     model.learn(60)
     return model
 
 
-def test_round_trip_restores_model_buffer_and_state(model: SAC, tmp_path: Path) -> None:
-    save_checkpoint(model, tmp_path, 1000, {"episodes": 3})
-    folder = save_checkpoint(model, tmp_path, 2000, {"episodes": 7})
-    assert latest_checkpoint(tmp_path) == folder
-    assert read_state(folder)["episodes"] == 7
-    loaded = SAC.load(folder.model)
-    load_replay_buffer(loaded, folder.replay_buffer)
-    assert loaded.replay_buffer.size() == model.replay_buffer.size() == 60
-    assert loaded.replay_buffer.buffer_size == 500
-    np.testing.assert_array_equal(loaded.replay_buffer.observations, model.replay_buffer.observations)
-    # only the filled rows are written: 60 of the 500 preallocated
-    assert (folder.replay_buffer).stat().st_size < 60 * 4 * 20 + 5000
-    obs = np.zeros(3, dtype=np.float32)
-    np.testing.assert_allclose(
-        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+def _save(model: SAC, run: Path, steps: int, **kwargs) -> object:
+    return save_checkpoint(
+        model, run, steps, {"counters": {"low_level_steps": steps}}, run_id=RUN_ID, **kwargs
     )
 
 
-def test_old_checkpoints_are_pruned_and_partial_ones_ignored(model: SAC, tmp_path: Path) -> None:
-    for steps in (1, 2, 3):
-        save_checkpoint(model, tmp_path, steps, {}, keep=2)
-    names = sorted(path.name for path in (tmp_path / "checkpoints").glob("step_*"))
-    assert names == ["step_000000002", "step_000000003"]
-    # a write interrupted before the rename leaves only a hidden partial folder behind
-    (tmp_path / "checkpoints" / ".step_000000004.partial").mkdir()
-    assert latest_checkpoint(tmp_path).name == "step_000000003"
+def _rewrite_state(checkpoint, **changes) -> None:
+    """Edit a checkpoint's state.json as an attacker would: checksums recomputed."""
+    state = json.loads(checkpoint.state.read_text())
+    state.update(changes)
+    state["files"] = {name: sha256(checkpoint.path / name) for name in state["files"]}
+    state["checksum"] = _content_checksum(state)
+    checkpoint.state.write_text(json.dumps(state))
 
 
-def test_missing_corrupt_and_foreign_checkpoints_are_clear_errors(model: SAC, tmp_path: Path) -> None:
+class _Payload:
+    """Unpickling this creates a marker file: proof that code from a file ran."""
+
+    marker: Path
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def _malicious_pickle(marker: Path) -> bytes:
+    payload = _Payload()
+    _Payload.marker = marker
+    return pickle.dumps(payload)
+
+
+def test_round_trip_restores_weights_buffer_and_counters(model: SAC, tmp_path: Path) -> None:
+    _save(model, tmp_path, 1000)
+    checkpoint = _save(model, tmp_path, 2000)
+    assert latest_checkpoint(tmp_path, RUN_ID) == checkpoint
+    state = read_state(checkpoint)
+    assert state["run_id"] == RUN_ID and state["model"]["num_timesteps"] == 60
+    loaded = _sac(seed=1)
+    load_checkpoint(loaded, checkpoint, state)
+    assert loaded.num_timesteps == 60 and loaded._n_updates == model._n_updates
+    assert loaded.replay_buffer.size() == model.replay_buffer.size() == 60
+    np.testing.assert_array_equal(loaded.replay_buffer.observations, model.replay_buffer.observations)
+    assert checkpoint.replay_buffer.stat().st_size < 60 * 4 * 20 + 5000  # the filled rows only
+    obs = np.zeros(3, dtype=np.float32)
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
+    assert th.equal(loaded.log_ent_coef, model.log_ent_coef)
+    # the files are plain tensors and arrays: readable without unpickling anything
+    th.load(checkpoint.weights, weights_only=True)
+    np.load(checkpoint.replay_buffer, allow_pickle=False).close()
+
+
+def test_a_crafted_pickle_never_runs(model: SAC, tmp_path: Path) -> None:
+    checkpoint = _save(model, tmp_path, 10)
+    marker = tmp_path / "code-ran"
+    checkpoint.weights.write_bytes(_malicious_pickle(marker))
+    buffer = io.BytesIO()
+    np.savez(buffer, __meta__=np.zeros(3, dtype=np.int64), observations=np.array([_Payload()], dtype=object))
+    checkpoint.replay_buffer.write_bytes(buffer.getvalue())
+    _rewrite_state(checkpoint)  # checksums that match the hostile files
+    state = validate_checkpoint(checkpoint.path, RUN_ID)
+    with pytest.raises(CheckpointError, match="does not hold this model's weights"):
+        load_checkpoint(_sac(), checkpoint, state)
+    _save(model, tmp_path, 20)
+    fresh = _sac()
+    hostile = RunFolder(tmp_path).checkpoint(10)
+    hostile.weights.write_bytes((RunFolder(tmp_path).checkpoint(20).weights).read_bytes())
+    _rewrite_state(hostile)
+    with pytest.raises(CheckpointError, match="not a replay buffer archive"):
+        load_checkpoint(fresh, hostile, validate_checkpoint(hostile.path, RUN_ID))
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    "damage,reason",
+    [
+        (lambda c: c.weights.write_bytes(c.weights.read_bytes()[:-7]), "SHA-256 does not match"),
+        (lambda c: _flip_byte(c.replay_buffer), "SHA-256 does not match"),
+        (lambda c: c.replay_buffer.unlink(), "is missing replay_buffer.npz"),
+        (lambda c: _edit_state_text(c, '"milestone": false', '"milestone": true'), "checksum"),
+        (lambda c: c.state.write_bytes(b"\x00\xff garbage"), "is corrupt"),
+        (lambda c: _rewrite_state(c, run_id="someone-else"), "belongs to another run"),
+        (lambda c: _rewrite_state(c, low_level_steps=10**15), "not a count"),
+        (lambda c: _rewrite_state(c, counters={"low_level_steps": -4}), "not a count"),
+        (lambda c: _rewrite_state(c, model={"_current_progress_remaining": "soon"}), "not a finite number"),
+        (lambda c: _rewrite_state(c, format="hytl-checkpoint/1"), "earlier version of hytl"),
+        (lambda c: _rewrite_state(c, format="someone-else"), "foreign checkpoint"),
+    ],
+)
+def test_damage_is_detected_and_the_older_checkpoint_is_used(
+    model: SAC, tmp_path: Path, damage, reason
+) -> None:
+    older = _save(model, tmp_path, 100)
+    newest = _save(model, tmp_path, 200)
+    damage(newest)
+    skipped: list[tuple[str, str]] = []
+    found, _ = newest_intact(tmp_path, RUN_ID, on_skip=lambda c, error: skipped.append((c.name, str(error))))
+    assert found == older
+    assert [name for name, _ in skipped] == ["step_000000200"] and reason in skipped[0][1]
+
+
+def _edit_state_text(checkpoint, old: str, new: str) -> None:
+    """Edit a checkpoint's state.json by hand (its checksum left as it was)."""
+    checkpoint.state.write_text(checkpoint.state.read_text().replace(old, new))
+
+
+def _flip_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def test_files_from_another_run_or_an_older_step_are_detected(model: SAC, tmp_path: Path) -> None:
+    run_a, run_b = tmp_path / "a", tmp_path / "b"
+    older = _save(model, run_a, 100)
+    newest = _save(model, run_a, 200)
+    shutil.copy(older.state, newest.state)  # the state of an older step
+    with pytest.raises(CheckpointError, match="not those of step_000000200"):
+        validate_checkpoint(newest.path, RUN_ID)
+    other = save_checkpoint(_sac(seed=5), run_b, 200, {}, run_id=RUN_ID)
+    _save(model, run_a, 300)
+    shutil.copy(other.weights, RunFolder(run_a).checkpoint(300).weights)  # another run's model
+    with pytest.raises(CheckpointError, match="SHA-256 does not match"):
+        validate_checkpoint(RunFolder(run_a).checkpoint(300).path, RUN_ID)
+    shutil.copytree(other.path, RunFolder(run_a).checkpoint(400).path)  # another run's checkpoint
+    with pytest.raises(CheckpointError, match=r"not those of|belongs to another run"):
+        validate_checkpoint(RunFolder(run_a).checkpoint(400).path, "run-b")
+
+
+def test_a_buffer_with_nan_is_refused_and_the_older_checkpoint_loaded(model: SAC, tmp_path: Path) -> None:
+    older = _save(model, tmp_path, 100)
+    newest = _save(model, tmp_path, 200)
+    with np.load(newest.replay_buffer, allow_pickle=False) as archive:
+        arrays = {name: archive[name] for name in archive.files}
+    arrays["rewards"][3] = np.nan
+    with newest.replay_buffer.open("wb") as handle:
+        np.savez(handle, **arrays)
+    _rewrite_state(newest)
+    fresh = _sac()
+    skipped = []
+    found, _ = newest_intact(
+        tmp_path,
+        RUN_ID,
+        on_skip=lambda c, error: skipped.append(str(error)),
+        load=lambda c, state: load_checkpoint(fresh, c, state),
+    )
+    assert found == older and "NaN" in skipped[0]
+    assert np.isfinite(fresh.replay_buffer.rewards).all()
+
+
+def test_rotation_keeps_the_newest_intact_ones_and_milestones(model: SAC, tmp_path: Path) -> None:
+    run = RunFolder(tmp_path)
+    with pytest.raises(RunError, match="at least 1"):
+        save_checkpoint(model, run, 1, {}, keep=0)
+    _save(model, tmp_path, 1, keep=2, milestone=True)
+    for steps in (2, 3):
+        _save(model, tmp_path, steps, keep=2)
+    _flip_byte(run.checkpoint(3).weights)
+    _save(model, tmp_path, 4, keep=2)
+    # 4 and 2 are the two newest intact ones; 3 is damaged and does not count; 1 is a milestone
+    assert [c.name for c in run.checkpoints()] == [
+        "step_000000001",
+        "step_000000002",
+        "step_000000003",
+        "step_000000004",
+    ]
+    _save(model, tmp_path, 5, keep=2)
+    assert [c.name for c in run.checkpoints()] == ["step_000000001", "step_000000004", "step_000000005"]
+
+
+def test_a_missing_or_escaping_pointer_falls_back_to_a_scan(model: SAC, tmp_path: Path) -> None:
+    run = RunFolder(tmp_path)
     with pytest.raises(CheckpointError, match="has no checkpoint"):
-        latest_checkpoint(tmp_path)
-    folder = save_checkpoint(model, tmp_path, 10, {})
-    (folder.model).write_bytes(b"not a zip")
-    with pytest.raises(CheckpointError, match="corrupt"):
-        latest_checkpoint(tmp_path)
-    with zipfile.ZipFile(folder.model, "w") as archive:
-        archive.writestr("weights.bin", b"0")
-    with pytest.raises(CheckpointError, match="not a Stable-Baselines3 model"):
-        latest_checkpoint(tmp_path)
-    folder.state.write_text(json.dumps({"format": "someone-else"}))
-    with pytest.raises(CheckpointError, match="foreign checkpoint"):
-        latest_checkpoint(tmp_path)
+        latest_checkpoint(run)
+    _save(model, tmp_path, 100)
+    newest = _save(model, tmp_path, 200)
+    for pointer in ('{"checkpoint": "../../elsewhere"}', "{not json", None):
+        if pointer is None:
+            run.latest_pointer.unlink()
+        else:
+            run.latest_pointer.write_text(pointer)
+        assert latest_checkpoint(run, RUN_ID) == newest
 
 
-def test_a_damaged_newest_checkpoint_falls_back_to_the_previous_one(model: SAC, tmp_path: Path) -> None:
-    older = save_checkpoint(model, tmp_path, 100, {"episodes": 1})
-    newest = save_checkpoint(model, tmp_path, 200, {"episodes": 2})
-    newest.model.write_bytes(b"cut short")
-    assert latest_checkpoint(tmp_path) == older
-    (tmp_path / "checkpoints" / "latest.json").write_text("{not json")
-    assert latest_checkpoint(tmp_path) == older
+def test_leftovers_of_a_killed_write_are_removed(model: SAC, tmp_path: Path) -> None:
+    run = RunFolder(tmp_path)
+    _save(model, tmp_path, 100)
+    (run.checkpoints_dir / ".step_000000200.partial").mkdir()
+    (tmp_path / ".tmp_final_model.zip").write_bytes(b"half")
+    (tmp_path / ".config.json.tmp").write_text("{")
+    assert latest_checkpoint(run).name == "step_000000100"
+    assert len(remove_staging(run)) == 3
+    assert sorted(path.name for path in run.checkpoints_dir.iterdir()) == ["latest.json", "step_000000100"]
 
 
 def test_saving_twice_at_the_same_step_keeps_the_checkpoint(model: SAC, tmp_path: Path) -> None:
-    first = save_checkpoint(model, tmp_path, 300, {"episodes": 3})
-    written = first.model.stat().st_mtime_ns
-    assert save_checkpoint(model, tmp_path, 300, {"episodes": 3}) == first
-    assert first.model.stat().st_mtime_ns == written  # not deleted and rewritten
+    first = _save(model, tmp_path, 300)
+    written = first.weights.stat().st_mtime_ns
+    assert _save(model, tmp_path, 300) == first
+    assert first.weights.stat().st_mtime_ns == written  # not deleted and rewritten

@@ -58,7 +58,7 @@ def test_preset_applies_profile_overrides_and_the_run_seed() -> None:
 def test_run_folder_names_every_file(tmp_path: Path) -> None:
     run = RunFolder(tmp_path / "run")
     assert run.config_file == tmp_path / "run" / "config.json"
-    assert run.checkpoint(1200).model == tmp_path / "run" / "checkpoints" / "step_000001200" / "model.zip"
+    assert run.checkpoint(1200).weights == tmp_path / "run" / "checkpoints" / "step_000001200" / "weights.pth"
     assert run.staging_checkpoint(1200).path.name == ".step_000001200.partial"
     assert run.next_session() == (0, tmp_path / "run" / "logs" / "session_0")
     for number in (0, 1, 10, 2):

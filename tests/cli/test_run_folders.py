@@ -1,0 +1,153 @@
+"""Run folders the tools can trust: one writer, no code from a file, clear errors, nothing lost."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hytl_sb3.cli import evaluate
+from hytl_sb3.cli.train import main as train_main
+from hytl_sb3.cli.train import train
+from hytl_sb3.runs import RunFolder
+from hytl_sb3.runs.checkpoints import read_state
+
+LIFT = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--seed", "0"]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory: pytest.TempPathFactory, tiny: list[str]) -> Path:
+    """A finished run with checkpoints every 60 steps, a milestone every 200, the newest 2 kept."""
+    out = tmp_path_factory.mktemp("trusted") / "lift"
+    options = ["--steps", "400", "--eval-every", "400", "--checkpoint-every", "60", "--keep-every", "200"]
+    train([*LIFT, *options, "--out", str(out), *tiny])
+    return out
+
+
+def _error(capsys: pytest.CaptureFixture[str], *argv: str, tool=train_main) -> str:
+    with pytest.raises(SystemExit) as exit_info:
+        tool(list(argv))
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1, err  # one line, no traceback
+    return err
+
+
+def test_every_checkpoint_holds_every_transition_and_milestones_stay(finished: Path) -> None:
+    run = RunFolder(finished)
+    names = [checkpoint.name for checkpoint in run.checkpoints()]
+    steps = [int(name.split("_")[1]) for name in names]
+    assert any(200 <= step < 260 for step in steps) and steps[-1] >= 400  # a milestone, the final one
+    for checkpoint in run.checkpoints():
+        counters = read_state(checkpoint)["counters"]
+        with np.load(checkpoint.replay_buffer, allow_pickle=False) as buffer:
+            assert len(buffer["rewards"]) == counters["primitive_calls"], checkpoint.name
+    assert json.loads(run.config_file.read_text())["run_id"]
+
+
+def test_a_second_writer_exits_at_once_naming_the_holder(
+    finished: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from hytl_sb3.runs import RunFolder\n"
+         f"with RunFolder({str(finished)!r}).lock():\n    print('locked', flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        err = _error(capsys, "--resume", str(finished), "--steps", "500")
+        assert f"PID {holder.pid}" in err and "another process" in err
+        err = _error(capsys, *LIFT, "--steps", "100", "--out", str(finished), "--overwrite")
+        assert f"PID {holder.pid}" in err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert read_state(RunFolder(finished).checkpoints()[-1])["counters"]["low_level_steps"] < 500
+
+
+def test_tools_never_read_the_zip_files(finished: Path, tmp_path: Path) -> None:
+    run = tmp_path / "copied"
+    shutil.copytree(finished, run)
+    marker = tmp_path / "code-ran"
+    with zipfile.ZipFile(run / "final_model.zip", "w") as archive:  # SB3's data entry, cloudpickled
+        archive.writestr("data", json.dumps({"policy_class": {":serialized:": "hostile"}}))
+    report = evaluate.run([str(run), "--episodes", "1", "--out", str(tmp_path / "eval")])
+    assert report["model"].endswith(RunFolder(run).checkpoints()[-1].name)
+    assert not marker.exists()
+
+
+def test_a_damaged_newest_checkpoint_is_skipped_and_said(
+    finished: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = tmp_path / "damaged"
+    shutil.copytree(finished, run)
+    newest, older = RunFolder(run).checkpoints()[-1], RunFolder(run).checkpoints()[-2]
+    data = bytearray(newest.weights.read_bytes())
+    data[100] ^= 0xFF
+    newest.weights.write_bytes(bytes(data))
+    report = evaluate.run([str(run), "--episodes", "1", "--out", str(tmp_path / "eval")])
+    assert report["model"].endswith(older.name)
+    err = capsys.readouterr().err
+    assert f"hytl-eval: skipped checkpoint {newest.name}: " in err and "SHA-256" in err
+
+
+@pytest.mark.parametrize(
+    "content,message",
+    [
+        (b"\x89PNG\r\n\x00\xff", "config.json is corrupt"),
+        (b"[1, 2, 3]", "no table of options"),
+        (
+            b'{"env_id": "HyTL-Lift-v0", "run_id": "x", "algo": "maple", "n_envs": "two"}',
+            "n_envs: expected an integer",
+        ),
+        (b'{"env_id": "this:HyTL-Lift-v0", "run_id": "x", "algo": "maple", "steps": 10}', "unknown env id"),
+        (b'{"env_id": "HyTL-Lift-v0", "run_id": "x", "algo": "maple", "steps": 10}', "no preset table"),
+        (b'{"env_id": "HyTL-Lift-v0", "algo": "maple", "steps": 500}', "earlier version of hytl"),
+    ],
+)
+def test_a_malformed_config_is_one_line_and_left_as_it_was(
+    finished: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], content: bytes, message: str
+) -> None:
+    run = tmp_path / "bad"
+    shutil.copytree(finished, run)
+    (run / "config.json").write_bytes(content)
+    assert message in _error(capsys, "--resume", str(run), "--steps", "800")
+    assert (run / "config.json").read_bytes() == content
+    assert message in _error(
+        capsys, str(run), "--episodes", "1", "--out", str(tmp_path / "e"), tool=evaluate.main
+    )
+    assert "this" not in sys.modules  # gymnasium never imported a module named by the file
+
+
+def test_a_failed_set_up_leaves_nothing_and_overwrite_replaces_a_run_without_checkpoint(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny: list[str]
+) -> None:
+    out = tmp_path / "setup"
+    for kwarg in ("reward_phi=.nan", "not_an_argument=1"):
+        err = _error(capsys, *LIFT, "--steps", "60", "--out", str(out), "--env-kwarg", kwarg, *tiny)
+        assert "cannot make HyTL-Lift-v0" in err
+        assert not out.exists()
+    train([*LIFT, "--steps", "60", "--out", str(out), "--env-kwarg", "reward_phi=1e3", *tiny])
+    assert json.loads((out / "config.json").read_text())["env_kwargs"] == {"reward_phi": 1000.0}
+    assert "already holds a run" in _error(capsys, *LIFT, "--steps", "60", "--out", str(out), *tiny)
+    assert "holds checkpoints" in _error(
+        capsys, *LIFT, "--steps", "60", "--out", str(out), "--overwrite", *tiny
+    )
+    shutil.rmtree(out / "checkpoints")
+    train([*LIFT, "--steps", "60", "--seed", "1", "--out", str(out), "--overwrite", *tiny])
+    assert json.loads((out / "config.json").read_text())["seed"] == 1
+
+
+def test_counts_below_one_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny: list[str]
+) -> None:
+    for option in ("--keep-checkpoints", "--keep-every", "--checkpoint-every"):
+        err = _error(capsys, *LIFT, "--steps", "60", "--out", str(tmp_path / "x"), option, "-1", *tiny)
+        assert f"{option} must be positive, got -1" in err
+    assert not (tmp_path / "x").exists()
