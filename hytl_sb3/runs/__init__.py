@@ -5,7 +5,7 @@ run option and its default; :func:`train_run` and :func:`resume_run` train. The 
 (:mod:`hytl_sb3.cli`) and sweeps (:mod:`hytl_sb3.sweep`) are built on these.
 """
 
-from hytl_sb3.runs.folder import Checkpoint, RunError, RunFolder, find_runs
+from hytl_sb3.runs.folder import Checkpoint, RunError, RunFolder, RunLocked, find_runs
 from hytl_sb3.runs.options import RunOptions
 from hytl_sb3.runs.train import Interrupted, resume_run, train_run
 
@@ -14,6 +14,7 @@ __all__ = [
     "Interrupted",
     "RunError",
     "RunFolder",
+    "RunLocked",
     "RunOptions",
     "find_runs",
     "resume_run",

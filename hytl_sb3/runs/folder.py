@@ -23,6 +23,7 @@ import errno
 import fcntl
 import json
 import os
+import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,6 +37,10 @@ class RunError(ValueError):
 
     The command-line tools print it as one line and exit with status 2.
     """
+
+
+class RunLocked(RunError):
+    """Another process holds the run folder's lock (it is training the run)."""
 
 
 def read_json_table(path: Path, error: type[RunError] = RunError) -> dict[str, Any]:
@@ -184,27 +189,34 @@ class RunFolder:
             staging.unlink(missing_ok=True)
 
     @contextlib.contextmanager
-    def lock(self) -> Iterator[None]:
+    def lock(self, wait: float = 0.0) -> Iterator[None]:
         """Hold the run folder's exclusive lock (``flock`` on ``.lock``) for the ``with`` block.
 
         The operating system releases it when the process ends, however it ends.
 
-        :raises RunError: at once, naming the holder's PID, if another process holds it
+        :param wait: seconds to wait for another holder to let go (0: fail at once)
+        :raises RunLocked: naming the holder's PID, if another process holds it
+        :raises RunError: if the file system refuses the lock itself
         """
         self.path.mkdir(parents=True, exist_ok=True)
         handle = open(self.lock_file, "a+")  # noqa: SIM115 (held for the whole block)
+        deadline = time.monotonic() + wait
         try:
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as error:
-                if error.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-                    raise RunError(f"cannot lock {self.lock_file}: {error}") from error
-                handle.seek(0)
-                holder = handle.read().strip() or "unknown"
-                raise RunError(
-                    f"{self} is being trained by another process (PID {holder}); "
-                    "wait for it to finish or stop it first"
-                ) from None
+            while True:
+                try:
+                    fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except OSError as error:
+                    if error.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                        raise RunError(f"cannot lock {self.lock_file}: {error}") from error
+                if time.monotonic() >= deadline:
+                    handle.seek(0)
+                    holder = handle.read().strip() or "unknown"
+                    raise RunLocked(
+                        f"{self} is being trained by another process (PID {holder}); "
+                        "wait for it to finish or stop it first"
+                    )
+                time.sleep(0.2)
             handle.seek(0)
             handle.truncate()
             handle.write(f"{os.getpid()}\n")

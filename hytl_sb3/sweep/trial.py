@@ -113,16 +113,8 @@ def wait_for_run_lock(run: RunFolder, timeout: float = LOCK_WAIT_SECONDS) -> Non
     """
     if not run.lock_file.exists():
         return
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            with run.lock():
-                return
-        except RunError as error:
-            # Another holder raises from None; an OSError of flock itself is the cause.
-            if error.__cause__ is not None or time.monotonic() > deadline:
-                return
-            time.sleep(0.5)
+    with contextlib.suppress(RunError), run.lock(wait=timeout):
+        pass
 
 
 def last_output_line(log_path: Path, offset: int) -> str:
