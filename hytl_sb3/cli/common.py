@@ -55,6 +55,15 @@ def given_fields(args: argparse.Namespace, cls: type) -> dict[str, Any]:
     }
 
 
+def add_verbose(parser: argparse.ArgumentParser) -> None:
+    """``--verbose``: show robosuite's warnings and INFO lines (hidden by default; errors always show)."""
+    parser.add_argument(
+        "--verbose",
+        action="store_true",
+        help="show robosuite's warnings and INFO messages (errors always show)",
+    )
+
+
 def console_entry(run: Callable[[Sequence[str] | None], Any]) -> Callable[[Sequence[str] | None], None]:
     """The console-script ``main`` of a tool: ``run(argv)``; a :class:`~hytl_sb3.runs.RunError`
     (bad options, a foreign or damaged run folder) is printed as one line with exit status 2."""

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from hytl_sb3.cli.common import UsageError, console_entry
+from hytl_sb3.cli.common import UsageError, add_verbose, console_entry
 from hytl_sb3.runs import RunFolder
 
 #: Episodes of an evaluation start from seeds no training or periodic evaluation used.
@@ -48,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--video", type=Path, metavar="FILE", help="render the episodes to FILE (.gif or .mp4)"
     )
+    add_verbose(parser)
     return parser
 
 
@@ -80,6 +81,9 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
 def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run ``hytl-eval``; returns what it writes to ``eval.json``."""
     args = build_parser().parse_args(argv)
+    from hytl_sb3.runs.envs import quiet_robosuite
+
+    quiet_robosuite(verbose=args.verbose)
     if args.episodes <= 0:
         raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.video is not None:

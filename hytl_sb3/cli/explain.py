@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from hytl_sb3.analysis.attcat import explain_model
-from hytl_sb3.cli.common import UsageError, console_entry
+from hytl_sb3.cli.common import UsageError, add_verbose, console_entry
 from hytl_sb3.runs import RunFolder
 
 
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--early-checkpoint", help="an early checkpoint (step count or folder) drawn beside it"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the explained episode's first state")
+    add_verbose(parser)
     return parser
 
 
@@ -46,6 +47,9 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     from hytl_sb3.runs.models import load_run_model, read_run
 
     args = build_parser().parse_args(argv)
+    from hytl_sb3.runs.envs import quiet_robosuite
+
+    quiet_robosuite(verbose=args.verbose)
     run_folder = RunFolder(args.run_dir)
     _, options, preset, _ = read_run(run_folder)
     if preset.ltl_encoder != "transformer":

@@ -20,13 +20,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hytl_sb3.cli.common import UsageError, add_options, console_entry, flag, given_fields
+from hytl_sb3.cli.common import UsageError, add_options, add_verbose, console_entry, flag, given_fields
 from hytl_sb3.config import load_config_file
 from hytl_sb3.runs import RunFolder, RunOptions, resume_run, train_run
+from hytl_sb3.runs.envs import quiet_robosuite
 from hytl_sb3.runs.options import preset_field_names
 
 #: What ``--resume`` may change; every other option is the run's recorded one.
-RESUME_MAY_CHANGE = ("steps", "threads", "no_progress")
+RESUME_MAY_CHANGE = ("steps", "threads", "no_progress", "verbose")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch threads (default 1: small networks on a shared CPU are fastest single-threaded)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_verbose(parser)
     return parser
 
 
@@ -135,6 +137,7 @@ def train(argv: Sequence[str] | None = None) -> Path:
     :raises UsageError: for bad arguments, an existing run folder, a bad checkpoint.
     """
     options, overrides, args = resolve(argv)
+    quiet_robosuite(verbose=args.verbose)
     command = None if argv is None else ["hytl-train", *argv]
     progress = not args.no_progress
     if args.resume is not None:

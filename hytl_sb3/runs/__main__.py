@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from hytl_sb3.runs import RunError, RunFolder, RunOptions, resume_run, train_run
+from hytl_sb3.runs.envs import quiet_robosuite
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -27,6 +28,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(2)
     try:
         spec = json.loads(Path(argv[0]).read_text())
+        quiet_robosuite(verbose=bool(spec.get("verbose", False)))
         run = RunFolder(spec["run_dir"])
         options = RunOptions.from_mapping(spec["options"], where=argv[0])
         command = [sys.executable, "-m", "hytl_sb3.runs", argv[0]]

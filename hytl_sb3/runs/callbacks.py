@@ -8,9 +8,10 @@ spent; the evaluation, checkpoint and progress callbacks are driven by its count
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import deque
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
@@ -131,7 +132,11 @@ class PeriodicEvaluation(_EveryLowLevelSteps):
     """Deterministic evaluation every ``interval`` low-level steps, logged and appended to a CSV.
 
     Logs ``eval/mean_reward``, ``eval/mean_step_reward`` (the paper's per-primitive reward),
-    ``eval/success_rate``, ``eval/mean_low_level_steps`` and ``eval/compositionality``.
+    ``eval/success_rate``, ``eval/mean_low_level_steps`` and ``eval/compositionality`` (over the
+    successful episodes; ``nan`` with fewer than two). Each evaluation also replaces the run's
+    record of its successful episodes' task sketches
+    (:meth:`~hytl_sb3.runs.folder.RunFolder.write_evaluation_sketches`), from which a sweep
+    compares the seeds' final sketches.
     """
 
     FIELDS = (
@@ -162,8 +167,8 @@ class PeriodicEvaluation(_EveryLowLevelSteps):
         self.last_summary: dict[str, float] | None = None
 
     def act(self) -> None:
-        summary = evaluate(self.model, self.eval_env, self.episodes, seed=self.seed).summary()
-        self.last_summary = summary
+        result = evaluate(self.model, self.eval_env, self.episodes, seed=self.seed)
+        summary = result.summary()
         for key in (
             "mean_return",
             "mean_step_reward",
@@ -178,6 +183,8 @@ class PeriodicEvaluation(_EveryLowLevelSteps):
             **{key: summary[key] for key in self.FIELDS[2:]},
         }
         self.run.append_evaluation(row, self.FIELDS)
+        self.run.write_evaluation_sketches(self.counter.low_level_steps, result.successful_sketches)
+        self.last_summary = summary
 
 
 class PeriodicCheckpoint(_EveryLowLevelSteps):
@@ -227,30 +234,105 @@ class PeriodicCheckpoint(_EveryLowLevelSteps):
 
 
 class LowLevelProgressBar(BaseCallback):
-    """A tqdm bar over the low-level budget showing episodes, success rate and speed."""
+    """Progress over the low-level budget, and one line per evaluation as it happens.
 
-    def __init__(self, counter: LowLevelStepCounter, disable: bool = False) -> None:
+    On a terminal: a tqdm bar with the episodes, the recent training success rate, the latest
+    evaluation's success rate and the speed. Elsewhere (a log file, a pipe), where tqdm's
+    carriage-return updates would pile up, a status line every ``log_fraction`` of the budget,
+    at most one per ``min_seconds``. Each evaluation of ``evaluation`` is printed as one line
+    (``Eval low_level_steps=…``, in the spirit of SB3's ``EvalCallback``), with or without the bar.
+
+    :param counter: the step counter the progress is read from
+    :param evaluation: the periodic evaluation whose results are printed
+    :param disable: no bar and no status lines (evaluations are still printed)
+    :param stream: where the bar and status lines go (default: stderr; evaluations go to stdout)
+    """
+
+    def __init__(
+        self,
+        counter: LowLevelStepCounter,
+        evaluation: PeriodicEvaluation | None = None,
+        disable: bool = False,
+        stream: TextIO | None = None,
+        log_fraction: float = 0.05,
+        min_seconds: float = 30.0,
+    ) -> None:
         super().__init__()
         self.counter = counter
+        self.evaluation = evaluation
         self.disable = disable
+        self.stream = stream if stream is not None else sys.stderr
+        self.log_fraction = log_fraction
+        self.min_seconds = min_seconds
         self.bar: tqdm | None = None
+        self._reported: dict[str, float] | None = None
+        self._next_line_at = 0
+        self._last_line_time = 0.0
+
+    @property
+    def interactive(self) -> bool:
+        return bool(getattr(self.stream, "isatty", lambda: False)())
 
     def _on_training_start(self) -> None:
-        self.bar = tqdm(
-            total=self.counter.budget,
-            initial=self.counter.low_level_steps,
-            unit="step",
-            desc="low-level steps",
-            disable=self.disable,
-            dynamic_ncols=True,
-        )
+        if self.disable:
+            return
+        if self.interactive:
+            self.bar = tqdm(
+                total=self.counter.budget,
+                initial=self.counter.low_level_steps,
+                unit="step",
+                desc="low-level steps",
+                dynamic_ncols=True,
+                file=self.stream,
+            )
+        else:
+            self._next_line_at = self.counter.low_level_steps
+
+    def _status(self) -> dict[str, Any]:
+        status: dict[str, Any] = {
+            "episodes": self.counter.episodes,
+            "success": "n/a" if np.isnan(self.counter.success_rate) else f"{self.counter.success_rate:.2f}",
+        }
+        summary = self.evaluation.last_summary if self.evaluation is not None else None
+        if summary is not None:
+            status["eval_success"] = f"{summary['success_rate']:.2f}"
+        return status
+
+    def _write(self, line: str, results: bool = False) -> None:
+        """Write a line past the bar: an evaluation's to stdout, a status line to the stream."""
+        stream = sys.stdout if results else self.stream
+        if self.bar is not None:
+            self.bar.write(line, file=stream)
+        else:
+            print(line, file=stream, flush=True)
 
     def _on_step(self) -> bool:
-        assert self.bar is not None
-        self.bar.update(self.counter.low_level_steps - self.bar.n)
-        self.bar.set_postfix(
-            episodes=self.counter.episodes, success=f"{self.counter.success_rate:.2f}", refresh=False
-        )
+        summary = self.evaluation.last_summary if self.evaluation is not None else None
+        if summary is not None and summary is not self._reported:
+            self._reported = summary
+            self._write(
+                f"Eval low_level_steps={self.counter.low_level_steps} (primitive calls "
+                f"{self.counter.primitive_calls}): success_rate={summary['success_rate']:.2f}, "
+                f"mean_return={summary['mean_return']:.2f} +/- {summary['std_return']:.2f}, "
+                f"mean_low_level_steps={summary['mean_low_level_steps']:.1f}",
+                results=True,
+            )
+        if self.bar is not None:
+            self.bar.update(self.counter.low_level_steps - self.bar.n)
+            self.bar.set_postfix(self._status(), refresh=False)
+        elif not self.disable and self.counter.low_level_steps >= self._next_line_at:
+            now = time.time()
+            if now - self._last_line_time >= self.min_seconds or self._last_line_time == 0.0:
+                self._last_line_time = now
+                budget = self.counter.budget
+                step = max(int((budget or 0) * self.log_fraction), 1)
+                self._next_line_at = self.counter.low_level_steps + step
+                done = f"/{budget}" if budget else ""
+                status = ", ".join(f"{key} {value}" for key, value in self._status().items())
+                self._write(
+                    f"low-level steps {self.counter.low_level_steps}{done}: {status}, "
+                    f"{self.counter.speed:.0f} steps/s"
+                )
         return True
 
     def _on_training_end(self) -> None:

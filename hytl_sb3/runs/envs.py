@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import logging
 import signal
 from collections.abc import Callable
 from typing import Any
@@ -17,14 +18,46 @@ from hytl_sb3.runs.folder import RunError
 from hytl_sb3.runs.options import check_env_id
 
 VEC_ENV_KINDS = ("auto", "dummy", "subproc")
+#: The logger robosuite writes its console messages to.
+ROBOSUITE_LOGGER = "robosuite_logs"
+
+
+class _ErrorsOnly(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.ERROR
+
+
+def quiet_robosuite(verbose: bool = False) -> None:
+    """Keep robosuite's warnings and INFO lines out of the console unless ``verbose``.
+
+    robosuite prints five warnings and several INFO lines when it is imported and when an env is
+    built (no private macro file, no robosuite_models, no mink, the controller config's path),
+    none of which concern a HyTL run. Its errors still show. Call it before robosuite is
+    imported (or any time after: the filter sits on robosuite's logger).
+    """
+    logger = logging.getLogger(ROBOSUITE_LOGGER)
+    for existing in [f for f in logger.filters if isinstance(f, _ErrorsOnly)]:
+        logger.removeFilter(existing)
+    if not verbose:
+        logger.addFilter(_ErrorsOnly())
+
+
+def robosuite_is_quiet() -> bool:
+    """Whether :func:`quiet_robosuite` filters robosuite's console messages in this process."""
+    return any(isinstance(f, _ErrorsOnly) for f in logging.getLogger(ROBOSUITE_LOGGER).filters)
 
 
 def _make_flat_env(
-    env_id: str, primitives: tuple[str, ...] | None, env_kwargs: dict[str, Any], ignore_sigint: bool
+    env_id: str,
+    primitives: tuple[str, ...] | None,
+    env_kwargs: dict[str, Any],
+    ignore_sigint: bool,
+    quiet: bool,
 ) -> gymnasium.Env:
     if ignore_sigint:
         # Worker processes leave Ctrl-C to the trainer, which checkpoints and closes them.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    quiet_robosuite(verbose=not quiet)
     hytl_envs.register_envs()
     return Monitor(
         flatten_env(gymnasium.make(env_id, **env_kwargs), primitives), info_keywords=("is_success",)
@@ -58,7 +91,12 @@ def make_vec_env(
         raise RunError(f"unknown --vec-env {vec_env!r}; valid: {', '.join(VEC_ENV_KINDS)}")
     use_subprocesses = vec_env == "subproc" or (vec_env == "auto" and n_envs > 1)
     factory: Callable[[], gymnasium.Env] = functools.partial(
-        _make_flat_env, env_id, preset.primitives, dict(env_kwargs or {}), use_subprocesses
+        _make_flat_env,
+        env_id,
+        preset.primitives,
+        dict(env_kwargs or {}),
+        use_subprocesses,
+        robosuite_is_quiet(),
     )
     try:
         env: VecEnv = (

@@ -256,7 +256,13 @@ class _Session:
         )
         with _stop_on_signal() as (stop, received):
             callbacks = CallbackList(
-                [counter, stop, LowLevelProgressBar(counter, disable=not progress), evaluation, checkpoints]
+                [
+                    counter,
+                    stop,
+                    evaluation,
+                    checkpoints,
+                    LowLevelProgressBar(counter, evaluation, not progress),
+                ]
             )
             remaining = max(options.steps - counter.low_level_steps, 0)
             if remaining > 0:

@@ -1,0 +1,59 @@
+"""What a user reads: evaluations as they happen, no robosuite noise, short logs off a terminal."""
+
+from __future__ import annotations
+
+import io
+import logging
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+from hytl_sb3.runs.callbacks import LowLevelProgressBar
+from hytl_sb3.runs.envs import ROBOSUITE_LOGGER, quiet_robosuite, robosuite_is_quiet
+
+
+def test_a_training_log_reports_each_evaluation_without_robosuite_noise(
+    tmp_path: Path, tiny: list[str]
+) -> None:
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "hytl_sb3.cli.train", "--env", "HyTL-Lift-v0", "--algo", "maple"]
+    command += ["--steps", "300", "--eval-every", "150", "--out", str(out), *tiny[:-1]]  # with progress
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=True)
+    evaluations = [line for line in result.stdout.splitlines() if line.startswith("Eval low_level_steps=")]
+    assert len(evaluations) == 2 and "success_rate=" in evaluations[0] and "mean_return=" in evaluations[0]
+    assert "[robosuite" not in result.stderr and "\r" not in result.stderr  # not a terminal: plain lines
+    assert "low-level steps " in result.stderr and len(result.stderr) < 2000
+    evaluate = [sys.executable, "-m", "hytl_sb3.cli.evaluate", str(out), "--episodes", "1"]
+    evaluate += ["--out", str(tmp_path / "eval"), "--verbose"]
+    verbose = subprocess.run(evaluate, capture_output=True, text=True, timeout=300, check=True)
+    assert "[robosuite WARNING]" in verbose.stderr
+
+
+def test_quiet_robosuite_keeps_errors() -> None:
+    logger = logging.getLogger(ROBOSUITE_LOGGER)
+    try:
+        quiet_robosuite(verbose=False)
+        assert robosuite_is_quiet()
+        assert not logger.filter(logging.makeLogRecord({"levelno": logging.WARNING, "msg": "macro file"}))
+        assert logger.filter(logging.makeLogRecord({"levelno": logging.ERROR, "msg": "broken"}))
+        quiet_robosuite(verbose=True)
+        assert not robosuite_is_quiet() and logger.filter(logging.makeLogRecord({"levelno": logging.INFO}))
+    finally:
+        quiet_robosuite(verbose=False)
+
+
+def test_off_a_terminal_the_progress_is_a_line_per_interval() -> None:
+    counter = types.SimpleNamespace(
+        budget=1000, low_level_steps=0, primitive_calls=0, episodes=0, success_rate=float("nan"), speed=50.0
+    )
+    evaluation = types.SimpleNamespace(last_summary=None)
+    stream = io.StringIO()
+    bar = LowLevelProgressBar(counter, evaluation, stream=stream, log_fraction=0.25, min_seconds=0.0)  # type: ignore[arg-type]
+    bar._on_training_start()
+    for steps in range(0, 1001, 10):
+        counter.low_level_steps = steps
+        bar._on_step()
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 5 and lines[0].startswith("low-level steps 0/1000: episodes 0, success n/a")
+    assert bar.bar is None and "\r" not in stream.getvalue()
