@@ -38,8 +38,13 @@ class Episode:
 
     @property
     def sketch(self) -> list[str]:
-        """The task sketch: primitives up to the first success."""
+        """The primitives up to the first success (all of them for a failed episode)."""
         return cut_at_success(self.primitives, self.successes)
+
+    @property
+    def success_call(self) -> int | None:
+        """The primitive call (counted from 1) at which the episode first succeeded, if it did."""
+        return next((call for call, success in enumerate(self.successes, start=1) if success), None)
 
 
 @dataclass
@@ -48,8 +53,17 @@ class EvaluationResult:
 
     episodes: list[Episode]
 
+    @property
+    def successful_sketches(self) -> list[list[str]]:
+        """The task sketches of the successful episodes, in episode order."""
+        return [episode.sketch for episode in self.episodes if episode.success]
+
     def summary(self) -> dict[str, float]:
-        """Success rate, mean return, mean per-call reward, mean low-level steps, compositionality."""
+        """Success rate, mean return, mean per-call reward, mean low-level steps, compositionality.
+
+        Compositionality compares the successful episodes only (:mod:`hytl_sb3.metrics`): it is
+        ``nan`` when fewer than two episodes succeeded.
+        """
         calls = [reward for episode in self.episodes for reward in episode.rewards]
         return {
             "episodes": len(self.episodes),
@@ -59,7 +73,7 @@ class EvaluationResult:
             "mean_step_reward": float(np.mean(calls)) if calls else float("nan"),
             "mean_low_level_steps": float(np.mean([episode.low_level_steps for episode in self.episodes])),
             "mean_primitive_calls": float(np.mean([len(episode.primitives) for episode in self.episodes])),
-            "compositionality": compositionality_score([episode.sketch for episode in self.episodes]),
+            "compositionality": compositionality_score(self.successful_sketches),
         }
 
 

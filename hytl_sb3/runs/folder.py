@@ -6,6 +6,7 @@ A run folder written by ``hytl-train`` (:func:`hytl_sb3.runs.train_run`) holds::
     .lock                           held (flock) by the one process that trains the run
     logs/session_K/                 SB3's progress.csv and TensorBoard events of each (resumed) session
     evaluations.csv                 the periodic deterministic evaluations (low-level steps on the x-axis)
+    evaluation_sketches.json        the task sketches of the last evaluation's successful episodes
     checkpoints/step_000012000/     a checked checkpoint (see hytl_sb3.runs.checkpoints):
                  .../weights.pth        the networks' and optimizers' tensors
                  .../replay_buffer.npz  the filled part of the replay buffer
@@ -83,6 +84,15 @@ class Checkpoint:
     def name(self) -> str:
         return self.path.name
 
+    @property
+    def low_level_steps(self) -> int | None:
+        """The low-level step count the folder is named after (``None`` for another name).
+
+        A checked checkpoint's ``state.json`` records the same count (its check compares them).
+        """
+        digits = self.name.removeprefix(RunFolder.CHECKPOINT_PREFIX)
+        return int(digits) if digits != self.name and digits.isdigit() else None
+
 
 class RunFolder:
     """The paths of a run folder, and reading and writing its small files.
@@ -92,6 +102,7 @@ class RunFolder:
 
     CONFIG = "config.json"
     EVALUATIONS = "evaluations.csv"
+    EVALUATION_SKETCHES = "evaluation_sketches.json"
     FINAL_MODEL = "final_model.zip"
     CHECKPOINT_PREFIX = "step_"
 
@@ -114,6 +125,9 @@ class RunFolder:
 
     config_file = _child(CONFIG, "The resolved options and preset, versions and command line.")
     evaluations_file = _child(EVALUATIONS, "The periodic evaluations, one row each.")
+    evaluation_sketches_file = _child(
+        EVALUATION_SKETCHES, "The task sketches of the last evaluation's successful episodes."
+    )
     final_model = _child(FINAL_MODEL, "The model at the end of training.")
     checkpoints_dir = _child("checkpoints", "The checkpoint folders and ``latest.json``.")
     latest_pointer = _child("checkpoints/latest.json", "The name of the newest complete checkpoint.")
@@ -243,6 +257,33 @@ class RunFolder:
             if new_file:
                 writer.writeheader()
             writer.writerow(row)
+
+    def write_evaluation_sketches(self, low_level_steps: int, sketches: Sequence[Sequence[str]]) -> None:
+        """Record the task sketches of an evaluation's successful episodes (replacing the last).
+
+        :param low_level_steps: the step of the evaluation (its row in ``evaluations.csv``)
+        :param sketches: one primitive-name sequence per successful episode, in episode order
+        """
+        payload = {"low_level_steps": int(low_level_steps), "sketches": [list(map(str, s)) for s in sketches]}
+        write_json_atomic(self.evaluation_sketches_file, payload)
+
+    def read_evaluation_sketches(self) -> tuple[int, list[list[str]]] | None:
+        """The step and the successful episodes' task sketches of the last evaluation that recorded them.
+
+        :return: ``None`` when the run has none (a run of an earlier version, or not evaluated yet)
+        :raises RunError: for a malformed file
+        """
+        if not self.evaluation_sketches_file.is_file():
+            return None
+        table = read_json_table(self.evaluation_sketches_file)
+        steps, sketches = table.get("low_level_steps"), table.get("sketches")
+        if (
+            not isinstance(steps, int)
+            or not isinstance(sketches, list)
+            or not all(isinstance(sketch, list) for sketch in sketches)
+        ):
+            raise RunError(f"{self.evaluation_sketches_file} is corrupt: no low_level_steps and sketches")
+        return steps, [[str(name) for name in sketch] for sketch in sketches]
 
     def truncate_evaluations(self, low_level_steps: int) -> None:
         """Drop the rows of ``evaluations.csv`` made after ``low_level_steps`` (atomically)."""
