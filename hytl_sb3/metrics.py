@@ -10,7 +10,20 @@ as follows:
   ``Lev`` is the Levenshtein (edit) distance with unit costs and an ``atomic`` call never
   matches anything (not even another ``atomic``: atomic moves carry no reusable structure);
   two empty sketches have similarity 1;
-* the score is the mean similarity over all unordered pairs of different episodes.
+* the score is the mean similarity over all unordered pairs of different sketches;
+* only **successful** episodes have a task sketch: a failing episode's primitive sequence
+  solves nothing, and scoring it would rate an untrained policy that repeats one primitive as
+  highly compositional. With fewer than two successful episodes the score is undefined
+  (``nan``; the tables show it as ``–``).
+
+Two protocols use it. ``hytl-eval`` and the periodic evaluations (``evaluations.csv``) compare
+the successful episodes of one evaluation of one model. The paper's protocol, which
+``hytl-sweep``'s summary follows, compares *seeds*: each seed contributes the sketch of one
+successful episode (the first) of its final evaluation, and the score is taken over those
+sketches (see :mod:`hytl_sb3.sweep.summary`).
+
+``hytl-plot`` and the sweep summary also report how fast a learning curve rises:
+:func:`steps_to_fraction_of_final`.
 """
 
 from __future__ import annotations
@@ -46,8 +59,10 @@ def sketch_similarity(a: Sequence[str], b: Sequence[str]) -> float:
 
 
 def compositionality_score(sketches: Sequence[Sequence[str]]) -> float:
-    """Mean pairwise :func:`sketch_similarity` of the sketches of different episodes.
+    """Mean pairwise :func:`sketch_similarity` of task sketches (of successful episodes only).
 
+    :param sketches: one sketch per successful episode (or per seed); the caller leaves out
+        failed episodes (see the module docstring)
     :return: the score in [0, 1], or ``nan`` with fewer than two sketches.
     """
     pairs = list(itertools.combinations(sketches, 2))
@@ -76,16 +91,22 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
 
 def steps_to_fraction_of_final(
     steps: np.ndarray, values: np.ndarray, fraction: float = 0.9, window: int = 5
-) -> float:
-    """First x at which the smoothed curve reaches ``fraction`` of its final (smoothed) value.
+) -> int | None:
+    """The first evaluation step at which the smoothed curve reaches ``fraction`` of its final value.
 
-    The final value is the last point of the smoothed curve. ``nan`` for an empty curve.
+    The curve is smoothed by :func:`smooth`; its final value is the last smoothed point. The
+    answer is one of ``steps`` (the step of an evaluation, never an interpolated one). A value
+    of ``fraction · final`` is reached where the curve is at least that (for a negative final
+    value, at least ``final / fraction``).
+
+    :return: the step, or ``None`` for an empty curve, one that never rises (its smoothed final
+        value is not above its first) or one that never reaches the threshold
     """
-    steps = np.asarray(steps, dtype=float)
+    steps = np.asarray(steps)
     smoothed = smooth(values, window)
-    if smoothed.size == 0:
-        return float("nan")
+    if smoothed.size == 0 or not smoothed[-1] > smoothed[0]:
+        return None
     final = smoothed[-1]
     threshold = fraction * final if final >= 0 else final / fraction
     reached = np.nonzero(smoothed >= threshold)[0]
-    return float(steps[reached[0]]) if reached.size else float("nan")
+    return int(steps[reached[0]]) if reached.size else None

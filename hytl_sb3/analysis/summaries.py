@@ -2,29 +2,30 @@
 
 The paper's y-axis is the periodic evaluation's mean per-primitive-call reward (rlkit's
 ``eval/Rewards Mean``) divided by the task's largest shaped reward
-(:data:`hytl_envs.registration.MAX_TASK_REWARD`): :func:`normalized_curve`. A summary row gives,
-per task and method, the final normalized reward (mean ± std over seeds, the last evaluation of
-each run) and the low-level steps at which the smoothed mean curve first reaches 90 % of its
-final value (:func:`hytl_sb3.metrics.steps_to_fraction_of_final`).
+(:data:`hytl_envs.registration.MAX_TASK_REWARD`): :func:`normalized_curve`; ``raw`` leaves it
+undivided (:func:`raw_curve`), and :func:`success_curve` reads the evaluations' success rate.
+A summary row gives, per task and method, the final value of the curve and the final success
+rate (mean ± std over seeds, the last evaluation of each run) and the low-level step of the
+first evaluation at which the smoothed mean curve reaches 90 % of its final value
+(:func:`hytl_sb3.metrics.steps_to_fraction_of_final`; ``None``, a blank cell, for a curve that
+never rises).
 """
 
 from __future__ import annotations
 
 import collections
 import csv
-import warnings
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from hytl_envs.registration import MAX_TASK_REWARD
-from hytl_sb3.analysis.plots import mean_and_std_on_grid
 from hytl_sb3.metrics import steps_to_fraction_of_final
 from hytl_sb3.runs import RunFolder
 
-#: ``{task: {method: [(low_level_steps, normalized reward), ...]}}``, one curve per run.
+#: ``{task: {method: [(low_level_steps, values), ...]}}``, one curve per run.
 Curves = dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]]
 
 
@@ -34,12 +35,43 @@ def normalized_curve(task: str, evaluations: dict[str, np.ndarray]) -> tuple[np.
     return evaluations["low_level_steps"], evaluations["mean_step_reward"] / scale
 
 
-def collect_curves(runs: Iterable[RunFolder], on_skip: Callable[[RunFolder], None] | None = None) -> Curves:
-    """The normalized curves of the runs that have evaluations, by task and method.
+def raw_curve(task: str, evaluations: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(low_level_steps, mean per-call reward)``, as rlkit logs it."""
+    return evaluations["low_level_steps"], evaluations["mean_step_reward"]
+
+
+def success_curve(task: str, evaluations: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(low_level_steps, success rate)`` of the evaluations."""
+    return evaluations["low_level_steps"], evaluations["success_rate"]
+
+
+class Metric(NamedTuple):
+    """A curve read from each run's evaluations, and how figures and tables name it."""
+
+    label: str
+    read: Callable[[str, dict[str, np.ndarray]], tuple[np.ndarray, np.ndarray]]
+
+
+#: The curves the tools draw, by name: ``normalized`` and ``raw`` are the two reward axes.
+METRICS = {
+    "normalized": Metric("normalized reward per primitive call", normalized_curve),
+    "raw": Metric("mean reward per primitive call", raw_curve),
+    "success_rate": Metric("success rate", success_curve),
+}
+
+
+def collect_curves(
+    runs: Iterable[RunFolder],
+    metrics: Sequence[str] = ("normalized",),
+    on_skip: Callable[[RunFolder], None] | None = None,
+) -> dict[str, Curves]:
+    """The curves of the runs that have evaluations, per metric (of :data:`METRICS`), task and method.
 
     :param on_skip: called with each run that has no evaluation yet
     """
-    curves: Curves = collections.defaultdict(lambda: collections.defaultdict(list))
+    curves: dict[str, Curves] = {
+        name: collections.defaultdict(lambda: collections.defaultdict(list)) for name in metrics
+    }
     for run in runs:
         config = run.read_config()
         evaluations = run.read_evaluations()
@@ -47,32 +79,60 @@ def collect_curves(runs: Iterable[RunFolder], on_skip: Callable[[RunFolder], Non
             if on_skip is not None:
                 on_skip(run)
             continue
-        curves[config["env_id"]][config["algo"]].append(normalized_curve(config["env_id"], evaluations))
+        for name in metrics:
+            curve = METRICS[name].read(config["env_id"], evaluations)
+            curves[name][config["env_id"]][config["algo"]].append(curve)
     return curves
 
 
-def summarise(curves: Curves, window: int) -> list[dict[str, Any]]:
-    """One row per task and method: ``runs``, ``final_mean``, ``final_std``, ``steps_to_90pct``."""
+def mean_on_evaluation_steps(seeds: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """The seeds' mean curve at the evaluation steps of the seed that ends first.
+
+    Every seed is interpolated onto those steps (from the first step all seeds have reached), so
+    each point of the mean is at a step at which an evaluation took place. Seeds evaluated on
+    the same schedule differ only by the few low-level steps a primitive call overshoots it.
+    """
+    reference = np.asarray(min((x for x, _ in seeds), key=lambda x: x[-1]))
+    start = max(float(x[0]) for x, _ in seeds)
+    steps = reference[reference >= start]
+    values = np.stack([np.interp(steps, x, y) for x, y in seeds]) if steps.size else np.zeros((1, 0))
+    return steps, values.mean(axis=0)
+
+
+def summarise(
+    curves: Curves, window: int, successes: Curves | None = None, y: str = "normalized"
+) -> list[dict[str, Any]]:
+    """One row per task and method of ``curves``.
+
+    Fields: ``task``, ``method``, ``runs``, ``y`` (the curves' metric), ``final_mean`` and
+    ``final_std`` (the last evaluation of each run, over seeds), ``success_mean`` and
+    ``success_std`` (likewise, of ``successes``; ``nan`` without them) and ``steps_to_90pct``
+    (an evaluation's low-level step, or ``None`` where the smoothed mean never rises).
+    """
     rows = []
     for task in sorted(curves):
         for method in sorted(curves[task]):
-            seeds = curves[task][method]
-            finals = [float(values[-1]) for _, values in seeds]
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # all-nan smoothing windows
-                grid, mean, _ = mean_and_std_on_grid(seeds)
-                steps = steps_to_fraction_of_final(grid, mean, 0.9, window)
+            seeds = [curve for curve in curves[task][method] if len(curve[0])]
+            steps, mean = mean_on_evaluation_steps(seeds) if seeds else (np.zeros(0), np.zeros(0))
+            success_seeds = (successes or {}).get(task, {}).get(method, [])
             rows.append(
                 {
                     "task": task,
                     "method": method,
                     "runs": len(seeds),
-                    "final_mean": float(np.mean(finals)),
-                    "final_std": float(np.std(finals)),
-                    "steps_to_90pct": steps,
+                    "y": y,
+                    **_final("final", seeds),
+                    **_final("success", success_seeds),
+                    "steps_to_90pct": steps_to_fraction_of_final(steps, mean, 0.9, window),
                 }
             )
     return rows
+
+
+def _final(name: str, seeds: Sequence[tuple[np.ndarray, np.ndarray]]) -> dict[str, float]:
+    """``{name_mean, name_std}`` of the seeds' last values."""
+    mean, std = mean_and_std([float(values[-1]) for _, values in seeds if len(values)])
+    return {f"{name}_mean": mean, f"{name}_std": std}
 
 
 def mean_and_std(values: Sequence[float]) -> tuple[float, float]:
@@ -86,19 +146,26 @@ def format_mean_std(mean: float, std: float) -> str:
     return "–" if not np.isfinite(mean) else f"{mean:.3f} ± {std:.3f}"
 
 
-def format_steps(steps: float) -> str:
-    """A step count as an integer, or ``–`` where the curve never got there."""
-    return "–" if not np.isfinite(steps) else f"{steps:.0f}"
+def format_steps(steps: int | None) -> str:
+    """A step count, or ``–`` where the curve never got there."""
+    return "–" if steps is None else str(int(steps))
 
 
 #: A Markdown column: its header and how a row's cell is written.
 Column = tuple[str, Callable[[dict[str, Any]], str]]
 
-#: The columns every summary table starts with.
-CURVE_COLUMNS: tuple[Column, ...] = (
-    ("final normalized reward", lambda row: format_mean_std(row["final_mean"], row["final_std"])),
-    ("low-level steps to 90 % of final", lambda row: format_steps(row["steps_to_90pct"])),
-)
+
+def curve_columns(y: str = "normalized") -> tuple[Column, ...]:
+    """The Markdown columns of :func:`summarise`'s fields, for curves of metric ``y``."""
+    return (
+        (f"final {METRICS[y].label}", lambda row: format_mean_std(row["final_mean"], row["final_std"])),
+        ("final success rate", lambda row: format_mean_std(row["success_mean"], row["success_std"])),
+        ("low-level steps to 90 % of final", lambda row: format_steps(row["steps_to_90pct"])),
+    )
+
+
+#: The curve columns of tables of normalized rewards.
+CURVE_COLUMNS = curve_columns("normalized")
 
 
 def write_tables(

@@ -5,9 +5,23 @@
 
 The explained decision is the primitive the policy chooses in the first state of an episode
 (``--seed``); the target scalar is that primitive's logit. Scores are per encoder layer and
-per token of the formula (see :mod:`hytl_sb3.analysis.attcat`); the heatmap normalises each layer by
-its largest absolute score, as the paper's figure does. ``--early-checkpoint`` draws an early
-model beside the final one. Needs a Transformer encoder (presets ``hytl``, ``traps-tf-ltl``).
+per token of the formula (see :mod:`hytl_sb3.analysis.attcat`). The heatmap shows the raw,
+signed scores, on one symmetric colour scale per panel with a labelled colour bar (not
+normalised per layer: a layer's colours compare with every other layer's); a layer whose
+scores are negligible beside the panel's largest is hatched and marked ``≈0``. Each panel's
+title names the model's checkpoint and its low-level step, and the primitive it chooses.
+``--early-checkpoint`` draws an early model beside the final one. Needs a Transformer encoder
+(presets ``hytl``, ``traps-tf-ltl``).
+
+The last layer's scores are always ≈0, whatever the training: the encoder is a pre-LN
+Transformer whose output goes through a final LayerNorm, and LayerNorm gives the same output
+for a token's features scaled by any factor, so the gradient at the last layer's output is
+orthogonal to those features and their product, AttCAT's ``Σ_d ∇h ⊙ h``, vanishes. The earlier
+layers feed the next block's residual stream, which is not scale-invariant, and carry the
+explanation. A one-layer encoder therefore explains nothing through AttCAT.
+
+Prints the scores and writes ``FILE.png`` and ``FILE.json`` (per model: its checkpoint folder
+and ``low_level_steps``, the chosen primitive, the tokens and the scores).
 """
 
 from __future__ import annotations
@@ -70,6 +84,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
             scores, tokens, primitive = explain_model(model, observation)
             results[label] = {
                 "model": str(chosen.path),
+                "low_level_steps": chosen.low_level_steps,
                 "primitive": primitive,
                 "tokens": tokens,
                 "scores": scores,
@@ -79,13 +94,16 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
 
     for label, result in results.items():
         tokens, scores = result["tokens"], result["scores"]
-        print(f"AttCAT, {label} model ({result['model']}), chosen primitive: {result['primitive']}")
+        print(
+            f"AttCAT, {label} model ({result['model']}, low-level step {result['low_level_steps']}), "
+            f"chosen primitive: {result['primitive']}"
+        )
         width = max(12, *(len(token) + 2 for token in tokens))
         print("layer".ljust(8) + "".join(token.rjust(width) for token in tokens))
         for layer, row in enumerate(scores, start=1):
-            print(f"{layer:<8d}" + "".join(f"{value:+{width}.4f}" for value in row))
-        print("sum".ljust(8) + "".join(f"{value:+{width}.4f}" for value in scores.sum(axis=0)))
-    panels = {f"{label}: {result['primitive']}": result["scores"] for label, result in results.items()}
+            print(f"{layer:<8d}" + "".join(f"{value:+{width}.3g}" for value in row))
+        print("sum".ljust(8) + "".join(f"{value:+{width}.3g}" for value in scores.sum(axis=0)))
+    panels = {panel_title(label, result): result["scores"] for label, result in results.items()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     plot_attcat_heatmaps(panels, results["final"]["tokens"], args.out)
     serialisable = {
@@ -95,6 +113,13 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     args.out.with_suffix(".json").write_text(json.dumps(serialisable, indent=2))
     print(f"wrote {args.out} and {args.out.with_suffix('.json')}")
     return results
+
+
+def panel_title(label: str, result: dict[str, Any]) -> str:
+    """``final model, step 12,000`` over ``chooses reach``."""
+    steps = result["low_level_steps"]
+    where = f"step {steps:,}" if steps is not None else Path(result["model"]).name
+    return f"{label} model, {where}\nchooses {result['primitive']}"
 
 
 main = console_entry(run)

@@ -2,13 +2,21 @@
 
     hytl-plot runs/*/ --out figure.png
     hytl-plot sweeps/paper/* --out figure.png     # folders are searched for the runs they hold
+    hytl-plot runs/*/ --out raw.png --y raw       # the paper's raw axis: mean reward per call
 
-Runs are grouped by task and method (from each run's ``config.json``). Each panel is one task:
-the periodic evaluation's mean per-primitive-call reward (the paper's y-axis, rlkit's
-``eval/Rewards Mean``) divided by the task's maximum shaped reward, mean ± std over seeds,
-against low-level steps. Beside the figure it writes ``FILE.csv`` and ``FILE.md``: per task and
-method, the number of runs, the final normalized reward (mean ± std over seeds) and the
-low-level steps at which the smoothed mean curve first reaches 90 % of its final value.
+Runs are grouped by task and method (from each run's ``config.json``). Each task gets two
+panels side by side, two tasks to a row: the reward and the success rate of the periodic
+evaluations, mean ± std over seeds, against low-level steps. The reward is the evaluation's
+mean per-primitive-call reward (the paper's y-axis, rlkit's ``eval/Rewards Mean``), divided by
+the task's maximum shaped reward (``--y normalized``, the default) or not (``--y raw``).
+
+Beside the figure it writes ``FILE.csv`` and ``FILE.md``: per task and method, the number of
+runs, the reward axis ``y``, the final reward and the final success rate (mean ± std over
+seeds, each run's last evaluation) and the low-level steps to 90 % of the final reward: the
+step of the first evaluation at which the smoothed mean curve (a ``--smoothing``-evaluation
+moving average, the seeds interpolated onto the evaluation steps of the seed that ends first)
+reaches 90 % of its final value. It is blank in the CSV file and ``–`` in the Markdown table
+where the curve never rises (its smoothed final value is not above its first).
 """
 
 from __future__ import annotations
@@ -18,18 +26,32 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hytl_sb3.analysis.plots import plot_learning_curves
-from hytl_sb3.analysis.summaries import CURVE_COLUMNS, collect_curves, summarise, write_tables
+from hytl_sb3.analysis.plots import plot_curve_grid
+from hytl_sb3.analysis.summaries import (
+    METRICS,
+    Column,
+    collect_curves,
+    curve_columns,
+    summarise,
+    write_tables,
+)
 from hytl_sb3.cli.common import UsageError, console_entry
 from hytl_sb3.runs import RunFolder, find_runs
 
-#: The Markdown table's columns.
-COLUMNS = (
-    ("task", lambda row: row["task"]),
-    ("method", lambda row: row["method"]),
-    ("runs", lambda row: str(row["runs"])),
-    *CURVE_COLUMNS,
-)
+#: The reward axes of ``--y``.
+Y_AXES = ("normalized", "raw")
+#: Tasks per row of the figure (each with its reward and success-rate panels).
+TASKS_PER_ROW = 2
+
+
+def columns(y: str) -> tuple[Column, ...]:
+    """The Markdown table's columns, for the reward axis ``y``."""
+    return (
+        ("task", lambda row: row["task"]),
+        ("method", lambda row: row["method"]),
+        ("runs", lambda row: str(row["runs"])),
+        *curve_columns(y),
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,7 +60,15 @@ def build_parser() -> argparse.ArgumentParser:
         "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run folders, or folders holding them"
     )
     parser.add_argument("--out", type=Path, required=True, metavar="FILE.png")
-    parser.add_argument("--smoothing", type=int, default=5, help="moving-average window for the 90%% steps")
+    parser.add_argument(
+        "--y",
+        choices=Y_AXES,
+        default="normalized",
+        help="reward axis: per-call reward divided by the task's largest (normalized, default) or as is (raw)",
+    )
+    parser.add_argument(
+        "--smoothing", type=int, default=5, help="moving-average window (evaluations) for the 90%% steps"
+    )
     return parser
 
 
@@ -51,15 +81,24 @@ def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
             f"no hytl-train run folder (with {RunFolder.CONFIG}) in {', '.join(map(str, args.run_dirs))}"
         )
     curves = collect_curves(
-        runs, on_skip=lambda run: print(f"hytl-plot: {run} has no evaluations yet; skipped")
+        runs,
+        (args.y, "success_rate"),
+        on_skip=lambda run: print(f"hytl-plot: {run} has no evaluations yet; skipped"),
     )
-    if not curves:
+    rewards, successes = curves[args.y], curves["success_rate"]
+    if not rewards:
         raise UsageError("none of the runs has evaluations to plot")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    plot_learning_curves(curves, args.out, ylabel="normalized reward per primitive call")
-    rows = summarise(curves, args.smoothing)
+    success_label = METRICS["success_rate"].label
+    plot_curve_grid(
+        {METRICS[args.y].label: rewards, success_label: successes},
+        args.out,
+        ylims={success_label: (-0.03, 1.03)},
+        tasks_per_row=TASKS_PER_ROW,
+    )
+    rows = summarise(rewards, args.smoothing, successes, y=args.y)
     csv_path, markdown_path = write_tables(
-        rows, args.out.with_suffix(".csv"), args.out.with_suffix(".md"), COLUMNS
+        rows, args.out.with_suffix(".csv"), args.out.with_suffix(".md"), columns(args.y)
     )
     print(markdown_path.read_text(), end="")
     print(f"wrote {args.out}, {csv_path} and {markdown_path}")

@@ -1,10 +1,18 @@
 """The sweep's tables: per task and method, the finished runs' final results; per trial, its status.
 
-``summary.csv`` / ``summary.md`` columns: ``runs_finished`` of ``runs``; the final normalized reward (mean ± std over the finished
-runs; the last evaluation of each, as ``hytl-plot``); the low-level steps at which the smoothed
-mean curve first reaches 90 % of its final value (``hytl-plot``'s definition); and the
-compositionality score of the last evaluation row of each finished run (mean ± std, ignoring
-runs whose score is undefined: fewer than two evaluation episodes).
+``summary.csv`` / ``summary.md`` columns: ``runs_finished`` of ``runs``; the final normalized
+reward and the final success rate (mean ± std over the finished runs; the last evaluation of
+each, as ``hytl-plot``); the low-level steps to 90 % of the final reward (``hytl-plot``'s
+definition: an evaluation's step, blank where the curve never rises); and the paper's
+compositionality across seeds, with ``compositionality_seeds``, the number of seeds it compares.
+
+Compositionality across seeds (the paper's protocol, :mod:`hytl_sb3.metrics`): each finished
+run contributes the task sketch of one successful episode, the first, of its last periodic
+evaluation (the run folder's record of that evaluation's successful sketches,
+:meth:`~hytl_sb3.runs.folder.RunFolder.read_evaluation_sketches`); the score is the mean
+pairwise similarity of those sketches. A run whose last evaluation had no success, or that
+has no record of it (a run of an earlier version), contributes none; with fewer than two
+sketches the score is undefined (``nan``, shown as ``–``).
 
 ``trials.csv`` / ``trials.md``: one row per trial of the grid, with its ``status`` after the sweep
 (``finished``, ``failed``: its retries spent, ``interrupted``: stopped with a checkpoint, or
@@ -21,14 +29,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hytl_sb3.analysis.summaries import (
     CURVE_COLUMNS,
-    format_mean_std,
-    mean_and_std,
     normalized_curve,
+    success_curve,
     summarise,
     write_tables,
 )
+from hytl_sb3.metrics import compositionality_score
+from hytl_sb3.runs import RunFolder
 from hytl_sb3.sweep.grid import Trial
 from hytl_sb3.sweep.trial import checkpoint_steps, trial_log, trial_state
 
@@ -39,9 +50,11 @@ FIELDS = (
     "runs",
     "final_mean",
     "final_std",
+    "success_mean",
+    "success_std",
     "steps_to_90pct",
-    "compositionality_mean",
-    "compositionality_std",
+    "compositionality",
+    "compositionality_seeds",
 )
 #: The Markdown table's columns.
 COLUMNS = (
@@ -49,11 +62,31 @@ COLUMNS = (
     ("method", lambda row: row["method"]),
     ("runs finished", lambda row: f"{row['runs_finished']}/{row['runs']}"),
     *CURVE_COLUMNS,
-    (
-        "compositionality",
-        lambda row: format_mean_std(row["compositionality_mean"], row["compositionality_std"]),
-    ),
+    ("compositionality across seeds", lambda row: format_compositionality(row)),
 )
+
+
+def format_compositionality(row: dict[str, Any]) -> str:
+    """``0.812 (3 seeds)``, or ``– (1 seed)`` where it is undefined."""
+    seeds = row["compositionality_seeds"]
+    value = "–" if not np.isfinite(row["compositionality"]) else f"{row['compositionality']:.3f}"
+    return f"{value} ({seeds} seed{'' if seeds == 1 else 's'})"
+
+
+def final_sketch(run: RunFolder, evaluations: dict[str, np.ndarray]) -> list[str] | None:
+    """The task sketch of the first successful episode of the run's last evaluation, if any.
+
+    ``None`` when that evaluation had no success, or when the run's record of sketches is not
+    of its last evaluation (a run of an earlier version has none).
+    """
+    record = run.read_evaluation_sketches()
+    if record is None or record[0] != int(evaluations["low_level_steps"][-1]) or not record[1]:
+        return None
+    return record[1][0]
+
+
+#: The fields of a row that :func:`hytl_sb3.analysis.summaries.summarise` computes.
+SUMMARY_FIELDS = ("final_mean", "final_std", "success_mean", "success_std", "steps_to_90pct")
 
 
 def summarise_sweep(trials: Sequence[Trial], sweep_dir: str | Path, window: int = 5) -> list[dict[str, Any]]:
@@ -63,7 +96,7 @@ def summarise_sweep(trials: Sequence[Trial], sweep_dir: str | Path, window: int 
         groups[(trial.task, trial.method)].append(trial)
     rows = []
     for (task, method), members in sorted(groups.items()):
-        curves, compositionality = [], []
+        curves, successes, sketches = [], [], []
         for trial in members:
             run = trial.run_folder(sweep_dir)
             if trial_state(run, trial.task, trial.method, trial.seed, trial.steps) != "finished":
@@ -72,7 +105,10 @@ def summarise_sweep(trials: Sequence[Trial], sweep_dir: str | Path, window: int 
             if not evaluations:
                 continue
             curves.append(normalized_curve(task, evaluations))
-            compositionality.append(float(evaluations["compositionality"][-1]))
+            successes.append(success_curve(task, evaluations))
+            sketch = final_sketch(run, evaluations)
+            if sketch is not None:
+                sketches.append(sketch)
         row: dict[str, Any] = {
             "task": task,
             "method": method,
@@ -80,13 +116,12 @@ def summarise_sweep(trials: Sequence[Trial], sweep_dir: str | Path, window: int 
             "runs": len(members),
         }
         if curves:
-            (table,) = summarise({task: {method: curves}}, window)
-            row.update({key: table[key] for key in ("final_mean", "final_std", "steps_to_90pct")})
+            (table,) = summarise({task: {method: curves}}, window, {task: {method: successes}})
+            row.update({key: table[key] for key in SUMMARY_FIELDS})
         else:
-            row.update(
-                {"final_mean": float("nan"), "final_std": float("nan"), "steps_to_90pct": float("nan")}
-            )
-        row["compositionality_mean"], row["compositionality_std"] = mean_and_std(compositionality)
+            row.update({key: float("nan") for key in SUMMARY_FIELDS} | {"steps_to_90pct": None})
+        row["compositionality"] = compositionality_score(sketches)
+        row["compositionality_seeds"] = len(sketches)
         rows.append(row)
     return rows
 

@@ -7,10 +7,19 @@ import math
 from pathlib import Path
 
 import matplotlib.image
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from hytl_sb3.analysis.plots import plot_action_sketches, plot_attcat_heatmaps, plot_learning_curves
+from hytl_sb3.analysis.plots import (
+    PRIMITIVE_COLOURS,
+    action_sketch_figure,
+    attcat_figure,
+    plot_action_sketches,
+    plot_attcat_heatmaps,
+    plot_learning_curves,
+)
+from hytl_sb3.analysis.summaries import CURVE_COLUMNS, mean_on_evaluation_steps, summarise, write_tables
 from hytl_sb3.config import apply_overrides, load_config_file, parse_overrides
 from hytl_sb3.metrics import (
     compositionality_score,
@@ -19,6 +28,10 @@ from hytl_sb3.metrics import (
     sketch_similarity,
     steps_to_fraction_of_final,
 )
+from hytl_sb3.runs import RunError, RunFolder
+from hytl_sb3.runs.evaluation import Episode, EvaluationResult
+from hytl_sb3.runs.folder import Checkpoint
+from hytl_sb3.sweep.summary import final_sketch
 
 
 def test_levenshtein_counts_edits_and_never_matches_atomic() -> None:
@@ -43,11 +56,59 @@ def test_sketch_is_cut_at_first_success() -> None:
     assert cut_at_success(["grasp", "reach"], [False, False]) == ["grasp", "reach"]
 
 
-def test_steps_to_ninety_percent() -> None:
-    steps = np.arange(10) * 1000
+def test_steps_to_ninety_percent_is_an_evaluation_step() -> None:
+    steps = np.arange(10) * 1000 + 7
     values = np.array([0, 1, 2, 5, 9, 10, 10, 10, 10, 10], dtype=float)
-    assert steps_to_fraction_of_final(steps, values, 0.9, window=1) == 4000
-    assert math.isnan(steps_to_fraction_of_final(np.array([]), np.array([])))
+    reached = steps_to_fraction_of_final(steps, values, 0.9, window=1)
+    assert reached == 4007 and isinstance(reached, int)
+    assert steps_to_fraction_of_final(steps, values, 0.9, window=3) == 6007  # smoothed: 5.3, 8, 9.7
+    assert steps_to_fraction_of_final(np.array([]), np.array([])) is None
+
+
+@pytest.mark.parametrize("values", [[0.5, 0.5, 0.5], [0.9, 0.4, 0.1], [-1.0, -2.0, -3.0]])
+def test_steps_to_ninety_percent_of_a_curve_that_never_rises(values: list[float]) -> None:
+    assert steps_to_fraction_of_final(np.array([100, 200, 300]), np.array(values), window=1) is None
+
+
+def _episode(primitives: list[str], success_at: int | None) -> Episode:
+    successes = [index == success_at for index in range(len(primitives))]
+    return Episode(rewards=[0.0] * len(primitives), primitives=primitives, successes=successes)
+
+
+def test_compositionality_counts_successful_episodes_only() -> None:
+    failing = [_episode(["atomic"] * 5, None) for _ in range(3)]
+    assert math.isnan(EvaluationResult(failing).summary()["compositionality"])
+    one = EvaluationResult([*failing, _episode(["reach", "grasp"], 1)])
+    assert one.successful_sketches == [["reach", "grasp"]]
+    assert math.isnan(one.summary()["compositionality"])
+    two = EvaluationResult([*one.episodes, _episode(["reach", "push", "grasp", "reach"], 2)])
+    assert two.summary()["compositionality"] == pytest.approx(
+        1 - 1 / 3
+    )  # [reach grasp] vs [reach push grasp]
+    assert two.episodes[-1].success_call == 3 and failing[0].success_call is None
+
+
+def test_summary_steps_lie_on_the_evaluation_grid_and_are_blank_for_flat_curves(tmp_path: Path) -> None:
+    rising = [np.array([0.0, 0.2, 0.5, 0.9, 1.0, 1.0])] * 2
+    seeds = [
+        (np.array([1000, 2003, 3001, 4012, 5004, 6001]), rising[0]),
+        (np.arange(1, 7) * 1000 + 9, rising[1]),
+    ]
+    grid, mean = mean_on_evaluation_steps(seeds)
+    # the steps of the seed that ends first, from the first step both seeds have reached
+    assert grid.tolist() == [2003, 3001, 4012, 5004, 6001]
+    assert mean.shape == grid.shape
+    flat = [(np.arange(1, 7) * 1000, np.full(6, 0.3))]
+    success = [(x, np.linspace(0, 1, 6)) for x, _ in seeds]
+    rows = summarise({"Lift": {"hytl": seeds, "maple": flat}}, 1, {"Lift": {"hytl": success}})
+    hytl, maple = rows
+    assert hytl["steps_to_90pct"] == 4012 and isinstance(hytl["steps_to_90pct"], int)
+    assert (hytl["final_mean"], hytl["success_mean"], hytl["y"]) == (1.0, 1.0, "normalized")
+    assert maple["steps_to_90pct"] is None and math.isnan(maple["success_mean"])
+    columns = (("method", lambda row: row["method"]), *CURVE_COLUMNS)
+    csv_path, markdown_path = write_tables(rows, tmp_path / "t.csv", tmp_path / "t.md", columns)
+    assert csv_path.read_text().splitlines()[2].endswith(",")  # maple: blank steps cell
+    assert markdown_path.read_text().splitlines()[3] == "| maple | 0.300 ± 0.000 | – | – |"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,8 +153,9 @@ def _image_shape(path: Path) -> tuple[int, ...]:
 
 
 def test_figures_are_written(tmp_path: Path) -> None:
-    sketches = [["grasp", "reach", "release"], ["grasp", "atomic", "push", "reach"]]
-    height, width, _ = _image_shape(plot_action_sketches(sketches, tmp_path / "sketch.png"))
+    primitives = [["grasp", "reach", "release"], ["grasp", "atomic", "push", "reach"]]
+    successes = [[False, False, True], [False] * 4]
+    height, width, _ = _image_shape(plot_action_sketches(primitives, successes, tmp_path / "sketch.png"))
     assert width > height > 50
     x = np.linspace(0, 1e4, 20)
     curves = {"Lift": {"hytl": [(x, x / 1e4), (x, x / 2e4)], "maple": [(x, np.zeros_like(x))]}}
@@ -104,3 +166,48 @@ def test_figures_are_written(tmp_path: Path) -> None:
         _image_shape(plot_attcat_heatmaps(panels, ["eventually", "and", "a"], tmp_path / "attcat.png"))[1]
         > 300
     )
+
+
+def test_long_action_sketches_wrap_and_say_each_episode_outcome(tmp_path: Path) -> None:
+    primitives = [["atomic"] * 150, ["reach", "grasp"] * 20, ["atomic"] * 150]
+    successes = [[False] * 150, [False] * 36 + [True] * 4, [False] * 150]
+    height, width, _ = _image_shape(plot_action_sketches(primitives, successes, tmp_path / "long.png"))
+    assert width <= 1600 and height < 1000
+    figure = action_sketch_figure(primitives, successes)
+    legend = [text.get_text() for text in figure.legends[0].get_texts()]
+    assert legend[:5] == list(PRIMITIVE_COLOURS) == ["atomic", "reach", "grasp", "push", "release"]
+    texts = [text.get_text() for text in figure.axes[0].texts]
+    assert "\u2713 success at call 37" in texts and texts.count("\u2717 no success in 150 calls") == 2
+    assert "ep 0  1\u201350" in texts and "101\u2013150" in texts  # 150 calls wrap onto 3 lines
+    plt.close(figure)
+    with pytest.raises(ValueError, match="2 primitive sequences but 1 success"):
+        action_sketch_figure(primitives[:2], successes[:1])
+
+
+def test_attcat_heatmap_shows_raw_scores_and_marks_negligible_layers() -> None:
+    scores = np.array([[0.02, -0.05, 0.01], [0.3, 0.1, -0.2], [1e-8, -3e-8, 2e-9]])
+    figure = attcat_figure({"final model, step 12,000\nchooses reach": scores}, ["eventually", "and", "a"])
+    axes = figure.axes[0]
+    assert axes.images[0].get_clim() == (-0.3, 0.3)  # the raw scale, shared by every layer
+    assert figure.axes[1].get_ylabel() == "AttCAT score (raw)"
+    texts = [text.get_text() for text in axes.texts]
+    assert "+0.02" in texts and "-0.2" in texts
+    assert [text for text in texts if text.startswith("\u22480")] == ["\u22480 (largest |score| 3e-08)"]
+    assert axes.get_title() == "final model, step 12,000\nchooses reach"
+    plt.close(figure)
+
+
+def test_run_folder_records_the_last_evaluations_sketches(tmp_path: Path) -> None:
+    run = RunFolder(tmp_path)
+    assert run.read_evaluation_sketches() is None
+    run.write_evaluation_sketches(400, [["reach", "grasp"], ["grasp"]])
+    assert run.read_evaluation_sketches() == (400, [["reach", "grasp"], ["grasp"]])
+    assert final_sketch(run, {"low_level_steps": np.array([200.0, 400.0])}) == ["reach", "grasp"]
+    assert final_sketch(run, {"low_level_steps": np.array([200.0, 600.0])}) is None  # not the last one
+    run.write_evaluation_sketches(600, [])
+    assert final_sketch(run, {"low_level_steps": np.array([600.0])}) is None  # no success
+    run.evaluation_sketches_file.write_text('{"sketches": 3}')
+    with pytest.raises(RunError, match="corrupt"):
+        run.read_evaluation_sketches()
+    assert run.checkpoint(12000).low_level_steps == 12000
+    assert Checkpoint(tmp_path / "elsewhere").low_level_steps is None

@@ -17,6 +17,7 @@ import pytest
 
 from hytl_sb3.cli import evaluate, explain, plot
 from hytl_sb3.cli.train import train
+from hytl_sb3.runs import RunFolder
 from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
 
 
@@ -175,7 +176,11 @@ def test_eval_writes_json_and_sketch(runs: dict[tuple[str, int], Path], tmp_path
     assert written["episodes"] == 2 == len(written["episodes_detail"])
     for key in ("success_rate", "mean_return", "mean_low_level_steps", "compositionality"):
         assert key in written
-    assert 0.0 <= written["compositionality"] <= 1.0
+    successful = [episode["sketch"] for episode in written["episodes_detail"] if episode["success"]]
+    if len(successful) < 2:  # compositionality compares successful episodes only
+        assert np.isnan(written["compositionality"])
+    else:
+        assert 0.0 <= written["compositionality"] <= 1.0
     assert written["episodes_detail"][0]["waypoints"] is not None  # hytl plans waypoints
     assert report["model"].endswith(f"step_{int(early):09d}")
     width, height = _image_size(tmp_path / "action_sketch.png")
@@ -187,6 +192,10 @@ def test_explain_writes_the_heatmap(runs: dict[tuple[str, int], Path], tmp_path:
     early = _first_checkpoint_steps(runs[("hytl", 0)])
     results = explain.run([str(runs[("hytl", 0)]), "--out", str(out), "--early-checkpoint", early])
     assert set(results) == {"early", "final"}
+    assert results["early"]["low_level_steps"] == int(early)
+    final_steps = read_state(latest_checkpoint(runs[("hytl", 0)]))["low_level_steps"]
+    assert json.loads(out.with_suffix(".json").read_text())["final"]["low_level_steps"] == final_steps
+    assert explain.panel_title("final", results["final"]).startswith(f"final model, step {final_steps:,}\n")
     assert results["final"]["tokens"] == ["eventually", "and", "cube_grasped", "eventually", "cube_lifted"]
     assert results["final"]["scores"].shape == (1, 5)
     width, height = _image_size(out)
@@ -202,7 +211,16 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
     assert all(row["task"] == "HyTL-Lift-v0" for row in rows)
     _image_size(out)
     assert "| HyTL-Lift-v0 | hytl | 2 |" in out.with_suffix(".md").read_text()
-    assert out.with_suffix(".csv").is_file()
+    table = list(csv.DictReader(out.with_suffix(".csv").open()))
+    assert {"success_mean", "success_std", "y"} <= set(table[0])
+    evaluated = {
+        step for path in runs.values() for step in RunFolder(path).read_evaluations()["low_level_steps"]
+    }
+    for row in table:  # an evaluation's step, or blank where the curve never rises
+        assert row["steps_to_90pct"] == "" or int(row["steps_to_90pct"]) in evaluated
+    raw = plot.run([*(str(path) for path in runs.values()), "--out", str(tmp_path / "raw.png"), "--y", "raw"])
+    assert {row["y"] for row in raw} == {"raw"}
+    assert "final mean reward per primitive call" in (tmp_path / "raw.md").read_text()
     # a folder holding runs (a sweep folder, say) is searched for them; files in it are passed over
     parent = next(iter(runs.values())).parent
     (parent / "summary.csv").write_text("not a run\n")

@@ -174,7 +174,8 @@ def test_trial_on_a_removed_node_is_retried_from_its_checkpoint(cluster: Any, tm
         assert (out / name / "final_model.zip").is_file()
         assert read_state(latest_checkpoint(out / name))["low_level_steps"] >= 400
     (row,) = csv.DictReader((out / "summary.csv").open())
-    assert (row["runs_finished"], row["runs"]) == ("2", "2") and float(row["steps_to_90pct"]) > 0
+    assert (row["runs_finished"], row["runs"]) == ("2", "2")
+    assert row["steps_to_90pct"] == "" or int(row["steps_to_90pct"]) > 0  # blank: the curve never rose
     assert {(name, row["status"], row["error"]) for name, row in _trials(out).items()} == {
         (name, "finished", "") for name in TRIALS
     }

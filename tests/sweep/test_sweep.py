@@ -225,8 +225,9 @@ def test_same_command_resumes_and_finishes_the_grid(story: dict[str, Any]) -> No
         ("maple", "2", "2"),
     }
     for row in rows:
-        assert float(row["final_std"]) >= 0 and float(row["steps_to_90pct"]) > 0
-        assert "compositionality_mean" in row
+        assert float(row["final_std"]) >= 0 and 0 <= float(row["success_mean"]) <= 1
+        assert row["steps_to_90pct"] == "" or int(row["steps_to_90pct"]) > 0  # blank: never rose
+        assert 0 <= int(row["compositionality_seeds"]) <= 2 and "compositionality" in row
     assert "| HyTL-Lift-v0 | hytl | 2/2 |" in (out / "summary.md").read_text()
     assert json.loads((out / "sweep.json").read_text())["grid"]["methods"] == ["maple", "hytl"]
 
