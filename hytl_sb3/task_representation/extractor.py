@@ -1,8 +1,14 @@
-"""The observation features extractor of the hybrid policy: robot state, formula and waypoint."""
+"""The observation features extractor of the hybrid policy: robot state, formula and waypoint.
+
+In inference the extractor keeps the formula encodings it computed (:class:`HybridFeaturesExtractor`,
+``formula_cache_size``): the progressed formula changes only a few times per episode, and
+re-encoding it dominated the time of ``predict`` (``docs/performance.md``).
+"""
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
@@ -37,6 +43,21 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
     :param unique_rows: encode each distinct token row once per batch (exact, much faster)
     :param eef_slice: ``(start, stop)`` of the end-effector position in ``"state"``; ``None``:
         the HyTL envs' layout, :data:`hytl_envs.env.EEF_POS`
+    :param formula_cache_size: in inference, how many encoded batches of token rows to keep
+        (least recently used dropped first); ``0`` disables the cache. Also settable afterwards
+        as :attr:`formula_cache_size`.
+
+    **Formula cache.** In evaluation mode with gradients disabled (SB3's ``predict``, which calls
+    ``set_training_mode(False)`` and runs under ``th.no_grad()``) the encoder's output for a batch
+    of token rows (the distinct rows with ``unique_rows``) is kept, keyed by the exact tokens, and
+    reused while they do not change: the output is bit-identical, since it is the one the same
+    call computed before. It is never used in training mode or with gradients enabled (training
+    and AttCAT's gradients are computed as without it). It is dropped when weights may change:
+    on entering training mode (``train()``, ``set_training_mode(True)``, which ``HybridSAC.train``
+    calls before its optimizer steps), after ``load_state_dict`` (SB3's ``set_parameters`` and
+    ``load``), and whenever an encoder parameter or buffer was modified in place or replaced
+    since it was filled (each tensor's version counter and storage); weights changed through
+    ``tensor.data`` leave no trace there: call :meth:`clear_formula_cache` after such a change.
     """
 
     def __init__(
@@ -46,6 +67,7 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
         ltl_encoder_kwargs: dict[str, Any] | None = None,
         unique_rows: bool = True,
         eef_slice: Sequence[int] | None = None,
+        formula_cache_size: int = 64,
     ) -> None:
         state_space = observation_space["state"]
         features_dim = int(math.prod(state_space.shape))
@@ -71,14 +93,67 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
         self.has_waypoint = has_waypoint
         self.unique_rows = unique_rows
         self.eef_slice = (EEF_POS.start, EEF_POS.stop) if eef_slice is None else tuple(eef_slice)
+        self._formula_cache: OrderedDict[tuple[tuple[int, ...], bytes], th.Tensor] = OrderedDict()
+        self._cached_weights: tuple[tuple[int, int], ...] = ()
+        self.formula_cache_size = formula_cache_size
+        self.register_load_state_dict_post_hook(_clear_cache_after_load)
+
+    @property
+    def formula_cache_size(self) -> int:
+        """Encoded batches of token rows kept in inference (``0``: no cache)."""
+        return self._formula_cache_size
+
+    @formula_cache_size.setter
+    def formula_cache_size(self, size: int) -> None:
+        if size < 0:
+            raise ValueError(f"formula_cache_size must be >= 0, got {size}")
+        self._formula_cache_size = int(size)
+        while len(self._formula_cache) > size:
+            self._formula_cache.popitem(last=False)
+
+    def clear_formula_cache(self) -> None:
+        """Drop the kept formula encodings."""
+        self._formula_cache.clear()
+
+    def train(self, mode: bool = True) -> HybridFeaturesExtractor:
+        # Weights change only in training mode (optimizer steps): entering it drops the cache.
+        if mode:
+            self.clear_formula_cache()
+        return super().train(mode)
+
+    def _weights_fingerprint(self) -> tuple[tuple[int, int], ...]:
+        """Storage and in-place version counter of every encoder tensor: changes when one is updated."""
+        assert self.ltl_encoder is not None
+        tensors = [*self.ltl_encoder.parameters(), *self.ltl_encoder.buffers()]
+        return tuple((tensor.data_ptr(), tensor._version) for tensor in tensors)
+
+    def _encode_cached(self, tokens: th.Tensor) -> th.Tensor:
+        """``ltl_encoder(tokens)``, computed once per distinct ``tokens`` while the weights stay."""
+        assert self.ltl_encoder is not None
+        weights = self._weights_fingerprint()
+        if weights != self._cached_weights:
+            self.clear_formula_cache()
+            self._cached_weights = weights
+        key = (tuple(tokens.shape), tokens.cpu().numpy().tobytes())
+        encoded = self._formula_cache.get(key)
+        if encoded is None:
+            encoded = self.ltl_encoder(tokens)
+            self._formula_cache[key] = encoded
+            if len(self._formula_cache) > self.formula_cache_size:
+                self._formula_cache.popitem(last=False)
+        else:
+            self._formula_cache.move_to_end(key)
+        return encoded.clone()  # the caller may modify its result in place; the cache must not change
 
     def encode_formula(self, ltl: th.Tensor) -> th.Tensor:
         """Formula features ``φ_θ`` of a batch of token rows (float or int tensor of ids)."""
         assert self.ltl_encoder is not None
         tokens = ltl.long()  # preprocess_obs (SB3) turns the Box's int16 ids into floats
+        use_cache = self.formula_cache_size > 0 and not self.training and not th.is_grad_enabled()
+        encoder = self._encode_cached if use_cache else self.ltl_encoder
         if self.unique_rows:
-            return encode_unique_rows(self.ltl_encoder, tokens)
-        return self.ltl_encoder(tokens)
+            return encode_unique_rows(encoder, tokens)
+        return encoder(tokens)
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         state = observations["state"].flatten(start_dim=1).float()
@@ -89,3 +164,9 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
             waypoint = observations[WAYPOINT_KEY].float()
             parts += [waypoint, waypoint - state[:, self.eef_slice[0] : self.eef_slice[1]]]
         return th.cat(parts, dim=1)
+
+
+def _clear_cache_after_load(module: nn.Module, incompatible_keys: object) -> None:
+    """Load-state-dict post hook of :class:`HybridFeaturesExtractor`: loaded weights, no cache."""
+    assert isinstance(module, HybridFeaturesExtractor)
+    module.clear_formula_cache()
