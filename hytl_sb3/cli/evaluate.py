@@ -132,9 +132,10 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     }
     (args.out / "eval.json").write_text(json.dumps(report, indent=2))
     plot_action_sketches(
-        [episode.sketch for episode in result.episodes],
+        [episode.primitives for episode in result.episodes],
+        [episode.successes for episode in result.episodes],
         args.out / "action_sketch.png",
-        title=f"{preset.name} on {options.env}: task sketches",
+        title=f"{preset.name} on {options.env}: primitive calls per episode",
     )
     if args.video is not None:
         write_video(frames, args.video, fps=2)
