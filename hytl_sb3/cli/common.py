@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
+import os
 import sys
 import typing
 from collections.abc import Callable, Collection, Sequence
@@ -62,6 +64,18 @@ def add_verbose(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="show robosuite's warnings and INFO messages (errors always show)",
     )
+
+
+def prepare_offscreen_rendering() -> None:
+    """Ready this process for offscreen rendering, before any env (and GL context) exists.
+
+    MuJoCo renders through EGL (no display needed). With a CUDA build of torch, importing
+    ``triton`` after an EGL context exists crashes the process (a segfault in the GL driver), and
+    torch imports it lazily; importing it first, when it is installed, makes the order safe.
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    if importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
 
 
 def console_entry(run: Callable[[Sequence[str] | None], Any]) -> Callable[[Sequence[str] | None], None]:

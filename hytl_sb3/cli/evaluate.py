@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hytl_sb3.cli.common import UsageError, add_verbose, console_entry
+from hytl_sb3.cli.common import UsageError, add_verbose, console_entry, prepare_offscreen_rendering
 from hytl_sb3.runs import RunFolder
 
 #: Episodes of an evaluation start from seeds no training or periodic evaluation used.
@@ -87,7 +86,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if args.episodes <= 0:
         raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.video is not None:
-        os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is imported
+        prepare_offscreen_rendering()  # before robosuite is imported
     from hytl_sb3.analysis.plots import plot_action_sketches
     from hytl_sb3.runs.envs import make_vec_env
     from hytl_sb3.runs.evaluation import evaluate

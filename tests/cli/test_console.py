@@ -57,3 +57,16 @@ def test_off_a_terminal_the_progress_is_a_line_per_interval() -> None:
     lines = stream.getvalue().splitlines()
     assert len(lines) == 5 and lines[0].startswith("low-level steps 0/1000: episodes 0, success n/a")
     assert bar.bar is None and "\r" not in stream.getvalue()
+
+
+def test_offscreen_rendering_imports_triton_before_any_gl_context(monkeypatch, tmp_path: Path) -> None:
+    # With a CUDA build of torch, `import triton` after an EGL context exists segfaults: the
+    # tools import it first when it is installed (here a stand-in module records the import).
+    from hytl_sb3.cli.common import prepare_offscreen_rendering
+
+    (tmp_path / "triton.py").write_text("IMPORTED = True\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "triton", raising=False)
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    prepare_offscreen_rendering()
+    assert sys.modules["triton"].IMPORTED and __import__("os").environ["MUJOCO_GL"] == "egl"
