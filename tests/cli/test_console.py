@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import logging
+import os
 import subprocess
 import sys
 import types
@@ -69,4 +70,4 @@ def test_offscreen_rendering_imports_triton_before_any_gl_context(monkeypatch, t
     monkeypatch.delitem(sys.modules, "triton", raising=False)
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     prepare_offscreen_rendering()
-    assert sys.modules["triton"].IMPORTED and __import__("os").environ["MUJOCO_GL"] == "egl"
+    assert sys.modules["triton"].IMPORTED and os.environ["MUJOCO_GL"] == "egl"
