@@ -20,7 +20,7 @@ robosuite is imported lazily (inside methods), so importing this module stays ch
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium
@@ -29,7 +29,7 @@ from gymnasium import spaces
 
 from hytl_envs import primitives
 from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
-from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveConfig
+from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveCommand, PrimitiveConfig
 from hytl_envs.simulation.arm import RobosuiteArm, controller_config
 from hytl_envs.tasks import TaskSpec
 from hytl_envs.validation import check_settings, real_array
@@ -53,6 +53,10 @@ ROBOT_STATE_DIM = ROBOT_STATE.stop
 #: Bound of every state value (positions in m, quaternions, gripper joints): never reached in
 #: practice; the state is clipped to it so that ``observation_space.contains(obs)`` always holds.
 STATE_BOUND = 10.0
+
+#: What :attr:`HyTLEnv.low_level_observer` is called with: the command being executed (``None``
+#: at reset) and the episode's low-level steps so far.
+LowLevelObserver = Callable[[PrimitiveCommand | None, int], None]
 
 
 class HyTLEnv(gymnasium.Env):
@@ -82,6 +86,13 @@ class HyTLEnv(gymnasium.Env):
     above 0), ``horizon``, ``max_len`` and the ``render_size`` entries positive integers;
     anything else raises ``ValueError`` naming the argument. After :meth:`close`,
     :meth:`reset`, :meth:`step` and :meth:`render` raise ``RuntimeError``.
+
+    :attr:`low_level_observer`, when set, is called at the end of :meth:`reset` as
+    ``observer(None, 0)`` and after every low-level control step of a primitive as
+    ``observer(command, episode_low_level_steps)``, ``command`` being the decoded
+    :class:`~hytl_envs.primitives.PrimitiveCommand`; the video recorder of
+    :mod:`hytl_envs.video` renders its frames there. Unset (``None``, the default), it costs one
+    ``None`` check per low-level step.
 
     Args:
         ltl: the task formula, sc-LTL infix text (``"F(a & F b)"``) or a
@@ -121,6 +132,8 @@ class HyTLEnv(gymnasium.Env):
     model_class: ClassVar[type[Any]]
     #: Names of the primitives, in the order of the discrete action.
     primitive_names: ClassVar[tuple[str, ...]] = PRIMITIVE_NAMES
+    #: Called at reset and after every low-level control step while set (see above).
+    low_level_observer: LowLevelObserver | None = None
 
     def __init__(
         self,
@@ -310,6 +323,8 @@ class HyTLEnv(gymnasium.Env):
             "is_success": False,
             "eef_pos": self._arm.eef_pos(),
         }
+        if self.low_level_observer is not None:
+            self.low_level_observer(None, 0)
         return self._observation(), info
 
     def step(
@@ -331,7 +346,14 @@ class HyTLEnv(gymnasium.Env):
 
         # A primitive runs to its end even past the episode budget (MAPLE), never cut midway.
         budget = self.primitive_config.max_steps[command.name]
-        result = primitives.execute(command, self._arm, self.primitive_config, budget)
+        observer, on_step = self.low_level_observer, None
+        if observer is not None:
+            steps_before = self._episode_steps
+
+            def on_step(steps: int) -> None:
+                observer(command, steps_before + steps)
+
+        result = primitives.execute(command, self._arm, self.primitive_config, budget, on_step)
         self._episode_steps += result.low_level_steps
 
         labels = self.labels()

@@ -22,7 +22,7 @@ clipping and the top-down orientation live here, in one place.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol
 
@@ -342,12 +342,21 @@ def _path_waypoint(
     return np.array([current[0], current[1], config.lift_height])  # rise first
 
 
-def execute(command: PrimitiveCommand, arm: Arm, config: PrimitiveConfig, max_steps: int) -> PrimitiveResult:
+def execute(
+    command: PrimitiveCommand,
+    arm: Arm,
+    config: PrimitiveConfig,
+    max_steps: int,
+    on_step: Callable[[int], None] | None = None,
+) -> PrimitiveResult:
     """Run one primitive on ``arm`` for at most ``max_steps`` (≥ 1) low-level control steps.
 
     Every controller goal is clipped to ``config.goal_low``/``goal_high`` and sent as a top-down
     orientation ``euler(π, 0, yaw)``. Every primitive takes at least one step, so an episode's
     low-level budget always runs out.
+
+    ``on_step``, if given, is called after every low-level step with the number of steps taken
+    so far (1, 2, …); a video recorder renders a frame there (:mod:`hytl_envs.video`).
     """
     max_steps = max(1, int(max_steps))
     goal_low = np.asarray(config.goal_low)
@@ -359,6 +368,8 @@ def execute(command: PrimitiveCommand, arm: Arm, config: PrimitiveConfig, max_st
         nonlocal steps
         arm.step(np.clip(goal, goal_low, goal_high), yaw, gripper)
         steps += 1
+        if on_step is not None:
+            on_step(steps)
 
     def follow_path(target: np.ndarray, yaw: float, gripper: float, budget: int) -> bool:
         """Lift / move over / descend until within the threshold of ``target``."""
