@@ -17,7 +17,7 @@ and the same episodes (the simulation itself is reproducible to float noise only
 
 Usage::
 
-    python scripts/bench_predict.py [--calls 100] [--rounds 5] [--episodes 2] [--threads 1]
+    python scripts/bench_predict.py [--calls 100] [--rounds 5] [--episodes 2] [--threads N]
 """
 
 from __future__ import annotations
@@ -87,10 +87,13 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=100, help="predict calls per round and setting")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--episodes", type=int, default=2, help="evaluation episodes per round")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    parser.add_argument(
+        "--threads", type=int, default=None, help="torch threads (default: torch's, as hytl-eval runs)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    th.set_num_threads(args.threads)
+    if args.threads is not None:
+        th.set_num_threads(args.threads)
     quiet_robosuite()
 
     env = make_vec_env("HyTL-Lift-v0", get_preset("hytl"), 1, None, None, "dummy")
@@ -136,7 +139,7 @@ def main() -> None:
         assert np.array_equal(np.stack(outputs["replay"]["baseline"]), np.stack(outputs["replay"]["cached"]))
 
     print(
-        f"HyTL-Lift-v0, hytl preset (paper-scale Transformer), torch threads {args.threads}, "
+        f"HyTL-Lift-v0, hytl preset (paper-scale Transformer), torch threads {th.get_num_threads()}, "
         f"{args.rounds} rounds, medians; cache size {CACHE_SIZE} vs 0"
     )
     print(

@@ -15,7 +15,9 @@ Within one task a batch holds only a handful of distinct formulas, so :func:`enc
 (:mod:`~hytl_sb3.task_representation.batching`) encodes each distinct row once and gathers the
 result back (exact: same outputs, same gradients). :class:`HybridFeaturesExtractor`
 (:mod:`~hytl_sb3.task_representation.extractor`) concatenates the robot state, the formula
-features and the current waypoint into the features every head of the policy sees.
+features and the current waypoint into the features every head of the policy sees; in inference
+(``predict``) it keeps each batch's formula encoding while the formulas do not change (exact
+too, and dropped whenever the weights may have changed).
 """
 
 from hytl_sb3.task_representation.batching import encode_unique_rows, unique_rows
