@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from hytl_sb3.cli.common import UsageError, add_verbose, console_entry, prepare_offscreen_rendering
 from hytl_sb3.runs import RunFolder
@@ -77,6 +78,17 @@ def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
     raise UsageError(f"--video {path}: use a .gif or .mp4 file name")
 
 
+def _without_nan(value: Any) -> Any:
+    """``value`` with every NaN float replaced by ``None`` (``null`` in strict JSON)."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {key: _without_nan(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_without_nan(item) for item in value]
+    return value
+
+
 def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run ``hytl-eval``; returns what it writes to ``eval.json``."""
     args = build_parser().parse_args(argv)
@@ -104,7 +116,10 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         path = checkpoint.path
         seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + options.seed
         grab = (lambda vec_env: frames.append(vec_env.env_method("render")[0])) if args.video else None
-        result = evaluate(model, env, args.episodes, seed=seed, on_step=grab)
+        with tqdm(total=args.episodes, unit="episode", desc="hytl-eval", disable=None) as bar:
+            result = evaluate(
+                model, env, args.episodes, seed=seed, on_step=grab, on_episode=lambda _: bar.update()
+            )
     finally:
         env.close()
 
@@ -129,7 +144,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
             for episode in result.episodes
         ],
     }
-    (args.out / "eval.json").write_text(json.dumps(report, indent=2))
+    (args.out / "eval.json").write_text(json.dumps(_without_nan(report), indent=2, allow_nan=False))
     plot_action_sketches(
         [episode.primitives for episode in result.episodes],
         [episode.successes for episode in result.episodes],
@@ -147,7 +162,9 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "mean_low_level_steps",
         "compositionality",
     ):
-        print(f"  {key:22s} {summary[key]:.3f}")
+        value = summary[key]
+        shown = f"{value:.3f}" if np.isfinite(value) else "undefined (fewer than two successful episodes)"
+        print(f"  {key:22s} {shown}")
     print(f"wrote {args.out / 'eval.json'} and {args.out / 'action_sketch.png'}")
     return report
 

@@ -84,6 +84,7 @@ def evaluate(
     seed: int | None = None,
     deterministic: bool = True,
     on_step: Callable[[VecEnv], None] | None = None,
+    on_episode: Callable[[Episode], None] | None = None,
 ) -> EvaluationResult:
     """Run ``episodes`` episodes of ``model`` on the first env of ``env``.
 
@@ -93,6 +94,7 @@ def evaluate(
     :param seed: seeds the first reset (later episodes continue the env's RNG: fresh seeds)
     :param deterministic: deterministic actions (the paper's evaluation protocol)
     :param on_step: called after the reset and after every step (e.g. to grab video frames)
+    :param on_episode: called with each finished episode (e.g. to advance a progress bar)
     """
     if seed is not None:
         env.seed(seed)
@@ -120,6 +122,8 @@ def evaluate(
         episode_start = dones
         if dones[0]:
             finished.append(current)
+            if on_episode is not None:
+                on_episode(current)
             current = Episode()
     return EvaluationResult(finished)
 
