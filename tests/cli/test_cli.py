@@ -178,7 +178,7 @@ def test_eval_writes_json_and_sketch(runs: dict[tuple[str, int], Path], tmp_path
         assert key in written
     successful = [episode["sketch"] for episode in written["episodes_detail"] if episode["success"]]
     if len(successful) < 2:  # compositionality compares successful episodes only
-        assert np.isnan(written["compositionality"])
+        assert written["compositionality"] is None and np.isnan(report["compositionality"])  # null in JSON
     else:
         assert 0.0 <= written["compositionality"] <= 1.0
     assert written["episodes_detail"][0]["waypoints"] is not None  # hytl plans waypoints
