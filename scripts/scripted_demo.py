@@ -7,13 +7,19 @@ Usage::
 
     python scripts/scripted_demo.py                          # every task, seeds 100-109
     python scripts/scripted_demo.py --tasks HyTL-Cleanup-v0 --ltl "F(spam_in_bin & F jello_pushed)"
-    MUJOCO_GL=egl python scripts/scripted_demo.py --tasks HyTL-Stack-v0 --episodes 1 --video stack.gif
+    python scripts/scripted_demo.py --tasks HyTL-Stack-v0 --episodes 1 --video stack.gif
+
+``--video`` renders offscreen (``MUJOCO_GL=egl`` unless set) one captioned frame per low-level
+control step (:class:`hytl_envs.video.VideoRecorder`), played at the control rate; a ``.gif``
+needs nothing more, an ``.mp4`` the ffmpeg program.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -21,9 +27,10 @@ import numpy as np
 import hytl_envs  # noqa: F401  (registers the ids)
 from hytl_envs.registration import ENV_IDS
 from hytl_envs.scripted import make_policy
+from hytl_envs.video import VideoRecorder, check_video_path
 
 
-def run(env_id: str, seeds: range, ltl: str | None, video: str | None) -> tuple[float, float, float, float]:
+def run(env_id: str, seeds: range, ltl: str | None, video: Path | None) -> tuple[float, float, float, float]:
     """Success rate, mean low-level steps to success, mean reward per primitive call over whole
     episodes (the paper's y-axis), and seconds per episode of the scripted policy."""
     kwargs = {"seed": seeds.start} if ltl is None else {"seed": seeds.start, "ltl": ltl}
@@ -31,20 +38,17 @@ def run(env_id: str, seeds: range, ltl: str | None, video: str | None) -> tuple[
         kwargs["render_mode"] = "rgb_array"
     env = gymnasium.make(env_id, **kwargs)
     policy = make_policy(env)
-    successes, steps, rewards, frames = [], [], [], []
+    recorder = VideoRecorder(env) if video else None
+    successes, steps, rewards = [], [], []
     start = time.perf_counter()
     for seed in seeds:
         obs, info = env.reset(seed=seed)
-        if video:
-            frames.append(env.render())
         success_at = None
         while True:
             obs, reward, terminated, truncated, info = env.step(policy(obs))
             rewards.append(float(reward))
             if info["is_success"] and success_at is None:
                 success_at = info["episode_low_level_steps"]
-            if video:
-                frames.append(env.render())
             if terminated or truncated:
                 break
         successes.append(info["is_success"])
@@ -53,11 +57,11 @@ def run(env_id: str, seeds: range, ltl: str | None, video: str | None) -> tuple[
         outcome = f"success at low-level step {success_at}" if success_at is not None else "failure"
         print(f"  {env_id} seed {seed}: {outcome}, formula at the end: {info['ltl']}")
     elapsed = (time.perf_counter() - start) / len(seeds)
+    if recorder is not None:
+        recorder.detach()
+        recorder.save(video, fps=env.metadata["render_fps"])
+        print(f"  {len(recorder.frames)} frames written to {video}")
     env.close()
-    if video:
-        import imageio.v2 as imageio  # only needed to save a video
-
-        imageio.mimsave(video, frames, duration=0.1)
     mean_steps = float(np.mean(steps)) if steps else float("nan")
     return float(np.mean(successes)), mean_steps, float(np.mean(rewards)), elapsed
 
@@ -68,11 +72,22 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=100)
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--ltl", default=None, help="a custom formula (for a single task)")
-    parser.add_argument("--video", default=None, help="save the episodes' frames to this file (one task)")
+    parser.add_argument(
+        "--video", default=None, help="save the episodes at the control rate to this .gif or .mp4 (one task)"
+    )
     args = parser.parse_args()
+    video = None
+    if args.video is not None:
+        if len(args.tasks) != 1:
+            parser.error("--video records one task: name it with --tasks")
+        try:
+            video = check_video_path(args.video)  # before any episode runs
+        except ValueError as error:
+            parser.error(str(error))
+        os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is imported
 
     seeds = range(args.first_seed, args.first_seed + args.episodes)
-    rows = [(env_id, *run(env_id, seeds, args.ltl, args.video)) for env_id in args.tasks]
+    rows = [(env_id, *run(env_id, seeds, args.ltl, video)) for env_id in args.tasks]
     print(f"\nscripted policy, seeds {seeds.start}-{seeds.stop - 1}")
     print(f"{'task':<22}{'success':>9}{'steps to success':>18}{'reward per call':>17}{'s/episode':>11}")
     for env_id, rate, steps, reward, seconds in rows:

@@ -194,6 +194,23 @@ def test_release_holds_and_opens():
     assert execute(PrimitiveCommand("release"), FakeArm(), CONFIG, 3) == (3, False)
 
 
+def test_on_step_is_called_after_every_low_level_step():
+    arm = FakeArm()
+    calls: list[tuple[int, int]] = []
+    result = execute(
+        PrimitiveCommand("release"),
+        arm,
+        CONFIG,
+        10,
+        on_step=lambda steps: calls.append((steps, len(arm.goals))),
+    )
+    assert calls == [(step, step) for step in range(1, result.low_level_steps + 1)]
+    grasp = PrimitiveCommand("grasp", target=np.array([0.1, 0.1, 0.82]), yaw=1.5)
+    calls.clear()
+    result = execute(grasp, FakeArm(), CONFIG, 25, on_step=lambda steps: calls.append((steps, steps)))
+    assert [steps for steps, _ in calls] == list(range(1, result.low_level_steps + 1))
+
+
 def test_config_replace():
     nut = CONFIG.replace(affordance_thresholds={**CONFIG.affordance_thresholds, "grasp": (0.06,) * 3})
     assert nut.affordance_thresholds["grasp"] == (0.06,) * 3

@@ -1,0 +1,157 @@
+"""Videos at the control rate: one captioned frame per low-level step and per reset."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import gymnasium
+import numpy as np
+import pytest
+from PIL import Image
+
+import hytl_envs  # noqa: F401
+from hytl_envs import primitives
+from hytl_envs.primitives import PrimitiveCommand
+from hytl_envs.video import CAPTION_LINES, VideoRecorder, check_video_path, describe_command
+from hytl_envs.wrappers import FlattenHybridAction
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is first imported
+
+STEP = re.compile(r"step (\d+)/150")
+
+
+@pytest.fixture(scope="module")
+def env():
+    """HyTL-Lift-v0 rendering small frames, behind FlattenHybridAction."""
+    try:
+        env = gymnasium.make("HyTL-Lift-v0", render_mode="rgb_array", seed=0, render_size=(48, 64))
+        env.reset(seed=0)
+        env.render()
+    except Exception as error:  # no offscreen GL (EGL/OSMesa) on this machine
+        pytest.skip(f"offscreen rendering unavailable: {error}")
+    yield FlattenHybridAction(env)
+    env.close()
+
+
+def run_calls(env, calls):
+    """Step the flattened env through hybrid actions made by ``calls`` (each from the base env)."""
+    infos = []
+    for make_action in calls:
+        *_, info = env.step(env.flatten(make_action(env.unwrapped)))
+        infos.append(info)
+    return infos
+
+
+CALLS = [
+    lambda base: base.encode_action("atomic", delta=(0.0, 0.0, 0.02), gripper=1.0),
+    lambda base: base.encode_action("reach", target=(-0.05, 0.0, 0.95)),
+    lambda base: base.encode_action("release"),
+]
+
+
+def test_one_captioned_frame_per_low_level_step_and_reset(env, tmp_path):
+    base = env.unwrapped
+    with VideoRecorder(env) as recorder:  # attached through the wrapper
+        assert base.low_level_observer is not None
+        env.reset(seed=1)
+        assert len(recorder.frames) == 1
+        infos = run_calls(env, CALLS)
+    assert base.low_level_observer is None and not recorder.attached
+
+    steps = [info["low_level_steps"] for info in infos]
+    assert steps[0] == 1 and steps[2] == base.primitive_config.release_steps
+    assert len(recorder.frames) == len(recorder.captions) == 1 + sum(steps)
+    # The step count runs 0 (the reset) … n, one frame per low-level step.
+    counts = [int(STEP.match(caption).group(1)) for caption in recorder.captions]
+    assert counts == list(range(1 + sum(steps)))
+    # Frames are scaled up to a readable width, the band added below, all the same size.
+    shapes = {frame.shape for frame in recorder.frames}
+    assert len(shapes) == 1 and all(frame.dtype == np.uint8 for frame in recorder.frames)
+    height, width, _ = shapes.pop()
+    assert width == 256 and height > 48 * 4
+
+    # The command line follows the primitive; a call's last frame shows the formula it reports.
+    commands = [caption.splitlines()[1] for caption in recorder.captions]
+    assert commands[0] == "reset"
+    assert commands[1].startswith("atomic by (+0.00, +0.00, +0.02), yaw +0.00,")
+    reach = slice(2, 2 + steps[1])
+    assert all(command == "reach to (-0.05, 0.00, 0.95)" for command in commands[reach])
+    assert all(command == "release" for command in commands[-steps[2] :])
+    ends = np.cumsum(steps)
+    for end, info in zip(ends, infos, strict=True):
+        lines = recorder.captions[end].splitlines()
+        assert f"LTL: {info['ltl']}" in lines
+        labels = ", ".join(sorted(info["labels"])) or "none"
+        assert lines[-1] == f"labels: {labels}"
+    assert recorder.captions[0].splitlines()[2] == f"LTL: {base.formula}"
+    assert all(len(caption.splitlines()) == 1 + CAPTION_LINES for caption in recorder.captions)
+
+    path = recorder.save(tmp_path / "lift.gif", fps=10)
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(recorder.frames)
+        assert gif.size == (width, height) and gif.info["duration"] == 100
+
+
+def test_nothing_is_rendered_without_a_recorder(env, monkeypatch):
+    base = env.unwrapped
+    recorder = VideoRecorder(env)
+    recorder.detach()
+    renders = []
+    monkeypatch.setattr(base, "render", lambda: renders.append(1))
+    env.reset(seed=2)
+    run_calls(env, CALLS[:1])
+    assert renders == [] and recorder.frames == [] and base.low_level_observer is None
+    with pytest.raises(ValueError, match="no frames recorded"):
+        recorder.save("video.gif")
+
+
+def test_recorder_refuses_a_second_recorder_and_envs_that_do_not_render(env, fake_env_class):
+    with VideoRecorder(env), pytest.raises(RuntimeError, match="already has a low-level observer"):
+        VideoRecorder(env.unwrapped)
+    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+        VideoRecorder(fake_env_class())
+    with pytest.raises(ValueError, match="needs a HyTL env"):
+        VideoRecorder(gymnasium.make("CartPole-v1"))
+
+
+def test_check_video_path(monkeypatch, tmp_path):
+    monkeypatch.setattr("shutil.which", lambda name: None)
+    with pytest.raises(ValueError, match="ffmpeg"):
+        check_video_path(tmp_path / "run.mp4")
+    assert check_video_path(tmp_path / "run.GIF") == tmp_path / "run.GIF"
+    monkeypatch.setattr("shutil.which", lambda name: f"/usr/bin/{name}")
+    assert check_video_path(str(tmp_path / "run.mp4")) == tmp_path / "run.mp4"
+    for name in ("run.avi", "run", "run.gif.txt"):
+        with pytest.raises(ValueError, match=r"must end in \.gif, \.mp4"):
+            check_video_path(tmp_path / name)
+    with pytest.raises(ValueError, match="does not exist"):
+        check_video_path(tmp_path / "missing" / "run.gif")
+
+
+@pytest.mark.parametrize(
+    ("command", "words"),
+    [
+        (None, "reset"),
+        (PrimitiveCommand("reach", target=np.array([0.02, -0.1, 0.83])), "reach to (0.02, -0.10, 0.83)"),
+        (
+            PrimitiveCommand("grasp", target=np.array([0.02, -0.1, 0.83]), yaw=-1.2),
+            "grasp at (0.02, -0.10, 0.83), yaw -1.20",
+        ),
+        (
+            PrimitiveCommand(
+                "push", target=np.array([0.0, 0.1, 0.82]), yaw=-0.4, delta=np.array([0.2, 0, 0])
+            ),
+            "push from (0.00, 0.10, 0.82) by (+0.20, +0.00, +0.00), yaw -0.40",
+        ),
+        (
+            primitives.decode(
+                primitives.ATOMIC, np.array([1, -0.4, 0, 0.2, 1, 0, 0, 0]), primitives.PrimitiveConfig()
+            ),
+            "atomic by (+0.05, -0.02, +0.00), yaw +0.10, gripper close",
+        ),
+        (PrimitiveCommand("release"), "release"),
+    ],
+)
+def test_commands_in_words(command, words):
+    assert describe_command(command) == words
