@@ -4,7 +4,8 @@ The model is ``make_model("hytl", HyTL-Lift-v0)`` with the paper-scale LTL Trans
 8 heads, 4 blocks) and waypoints, untrained (the cache's effect does not depend on the weights).
 The baseline is the same model with ``features_extractor.formula_cache_size = 0``. Three figures,
 each measured in rounds that run baseline and cached one after the other (which goes first
-alternates), median reported (the machine's speed drifts, so compare ratios):
+alternates); the median and the fastest round are reported (the machine's speed drifts, so
+compare ratios; on a shared machine the fastest round is the least disturbed):
 
 * ``predict``: one deterministic ``model.predict`` of one observation, the waypoint plan passed
   back as ``state`` (as ``hytl_sb3.runs.evaluation.evaluate`` does);
@@ -153,10 +154,12 @@ def main() -> None:
     }
     for part, (scale, unit) in scales.items():
         baseline, cached = (float(np.median(times[part][name])) * scale for name in settings)
+        fastest_baseline, fastest_cached = (float(np.min(times[part][name])) * scale for name in settings)
         print(
             f"{labels[part]:24s}: baseline {baseline:8.3f} {unit}, cached {cached:8.3f} {unit}, "
-            f"ratio {baseline / cached:5.2f}  (encoder calls per round: "
-            f"{calls[part]['baseline']} vs {calls[part]['cached']})"
+            f"ratio {baseline / cached:5.2f}; fastest rounds {fastest_baseline:.3f} vs "
+            f"{fastest_cached:.3f}, ratio {fastest_baseline / fastest_cached:5.2f}  (encoder calls per "
+            f"round: {calls[part]['baseline']} vs {calls[part]['cached']})"
         )
     print("outputs identical with and without the cache: yes (checked every round)")
 
