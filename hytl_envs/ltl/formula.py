@@ -1,7 +1,9 @@
 """Immutable sc-LTL formulas: the syntax tree, its printed and tuple forms, the co-safety check.
 
 A :class:`Formula` is a node with an operator (``op``), operands (``args``) and, for a
-proposition, a ``name``. ``&`` and ``|`` are n-ary: nested conjunctions (disjunctions) are
+proposition, a ``name``. No formula nests deeper than :data:`MAX_DEPTH` operator levels: every
+node is checked as it is built, so whatever can be built can also be printed, compared,
+progressed, converted to NNF and pickled without reaching Python's recursion limit. ``&`` and ``|`` are n-ary: nested conjunctions (disjunctions) are
 flattened when built and their operands kept in a canonical order, so ``a & b`` and ``b & a``
 are the same formula and print the same. Nothing else is rewritten on construction; the
 simplifications of progression live in :mod:`hytl_envs.ltl.progression`.
@@ -10,6 +12,7 @@ simplifications of progression live in :mod:`hytl_envs.ltl.progression`.
 from __future__ import annotations
 
 import re
+import reprlib
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -19,8 +22,11 @@ PROPOSITION_PATTERN = re.compile(r"[a-z][a-z0-9_]*")
 #: Names that are constants in the infix syntax, so cannot be propositions.
 RESERVED_NAMES = frozenset({"true", "false"})
 
-#: Nesting depth beyond which input is refused (keeps every recursive walk far from Python's limit).
-MAX_DEPTH = 100
+#: The deepest a formula may nest (:attr:`Formula.depth`): building a deeper node raises
+#: ``ValueError``. The recursive walks (printing, ``==``, NNF, progression, pickling, parsing
+#: the printed text) take at most a few Python frames per level, so at this depth they stay
+#: well inside Python's default recursion limit of 1000.
+MAX_DEPTH = 64
 
 # Operator names, as used in the prefix-tuple form of LTL2Action and HyTL.
 TRUE_OP, FALSE_OP, PROP_OP = "True", "False", "prop"
@@ -50,15 +56,20 @@ class Formula:
         ``not next eventually always until and or``.
     :ivar args: the operands (empty for constants and propositions).
     :ivar name: the proposition's name (``None`` for every other node).
+    :raises ValueError: when the node would nest deeper than :data:`MAX_DEPTH`.
     """
 
-    __slots__ = ("_hash", "_size", "_str", "args", "name", "op")
+    __slots__ = ("_depth", "_hash", "_size", "_str", "args", "name", "op")
 
     op: str
     args: tuple[Formula, ...]
     name: str | None
 
     def __init__(self, op: str, args: tuple[Formula, ...] = (), name: str | None = None) -> None:
+        depth = 1 + max(arg._depth for arg in args) if args else 0
+        if depth > MAX_DEPTH:
+            raise ValueError(f"formula nests deeper than {MAX_DEPTH} levels (hytl_envs.ltl.MAX_DEPTH)")
+        object.__setattr__(self, "_depth", depth)
         object.__setattr__(self, "op", op)
         object.__setattr__(self, "args", args)
         object.__setattr__(self, "name", name)
@@ -84,7 +95,8 @@ class Formula:
         return self.op == other.op and self.name == other.name and self.args == other.args
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (Formula.from_tuple, (self.to_tuple(), False))
+        # Node by node: the tuple form nests an n-ary & or | n - 1 levels deep.
+        return (Formula, (self.op, self.args, self.name))
 
     def __repr__(self) -> str:
         return f"Formula({str(self)!r})"
@@ -107,6 +119,12 @@ class Formula:
             extra = sum(len(node.args) - 2 for node in self.walk() if node.op in (AND, OR))
             object.__setattr__(self, "_size", sum(1 for _ in self.walk()) + extra)
         return self._size
+
+    @property
+    def depth(self) -> int:
+        """Operator levels of the tree: 0 for a proposition or constant, ``1 + max(operand
+        depths)`` otherwise (an n-ary ``&``/``|`` is one level); at most :data:`MAX_DEPTH`."""
+        return self._depth
 
     @property
     def is_constant(self) -> bool:
@@ -148,7 +166,8 @@ class Formula:
             ``(operator, operand, ...)``.
         :param co_safe: refuse formulas outside the co-safe fragment (see :func:`check_co_safe`).
         :raises ValueError: on an unknown operator, a wrong number of operands, an invalid
-            proposition name, a non-co-safe formula, or nesting deeper than ``MAX_DEPTH``.
+            proposition name, a non-co-safe formula, or tuples nesting deeper than
+            ``MAX_DEPTH`` (the n-ary ``&``/``|`` of :meth:`to_tuple` nest n − 1 levels deep).
         """
         formula = _from_tuple(value, depth=0)
         if co_safe:
@@ -158,7 +177,7 @@ class Formula:
 
 def _from_tuple(value: Any, depth: int) -> Formula:
     if depth > MAX_DEPTH:
-        raise ValueError(f"formula nests deeper than {MAX_DEPTH} levels")
+        raise ValueError(f"formula nests deeper than {MAX_DEPTH} levels (hytl_envs.ltl.MAX_DEPTH)")
     if isinstance(value, str):
         if value in ("True", "true"):
             return TRUE
@@ -166,7 +185,9 @@ def _from_tuple(value: Any, depth: int) -> Formula:
             return FALSE
         return Prop(value)
     if not isinstance(value, tuple | list) or not value:
-        raise ValueError(f"expected a proposition name or an (operator, operand, ...) tuple, got {value!r}")
+        raise ValueError(
+            f"expected a proposition name or an (operator, operand, ...) tuple, got {reprlib.repr(value)}"
+        )
     op, *operands = value
     if op in UNARY_OPS:
         arity = 1
@@ -174,9 +195,20 @@ def _from_tuple(value: Any, depth: int) -> Formula:
         arity = 2
     else:
         known = ", ".join(UNARY_OPS + BINARY_OPS)
-        raise ValueError(f"unknown operator {op!r} in {value!r}; known operators: {known}")
+        raise ValueError(
+            f"unknown operator {reprlib.repr(op)} in {reprlib.repr(value)}; known operators: {known}"
+        )
     if len(operands) != arity and not (op in (AND, OR) and len(operands) >= 2):
-        raise ValueError(f"operator {op!r} takes {arity} operand(s), got {len(operands)} in {value!r}")
+        raise ValueError(
+            f"operator {op!r} takes {arity} operand(s), got {len(operands)} in {reprlib.repr(value)}"
+        )
+    if op in (AND, OR):
+        # to_tuple folds an n-ary & (|) into right-nested pairs: one level, unfolded in a loop.
+        *operands, rest = operands
+        while isinstance(rest, tuple | list) and len(rest) == 3 and rest[0] == op:
+            operands.append(rest[1])
+            rest = rest[2]
+        operands.append(rest)
     args = [_from_tuple(operand, depth + 1) for operand in operands]
     return _FACTORIES[op](*args)
 

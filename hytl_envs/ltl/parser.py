@@ -41,6 +41,10 @@ _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _PUNCTUATION = frozenset("()!&|")
 _SPACE = frozenset(" \t\r\n")
 _OPERATOR_WORDS = frozenset({"X", "F", "G", "U"})
+#: Python frames from one parenthesis to the next (parse_atom, parse_or, parse_operands,
+#: parse_and, parse_operands, parse_until, parse_unary) and the most the parser may nest.
+_PARENTHESIS_FRAMES = 7
+_MAX_PARSER_FRAMES = 8 * MAX_DEPTH
 
 
 @dataclass(frozen=True)
@@ -120,11 +124,21 @@ class _Parser:
             f"expected {expected} at position {token.position}, found {token.describe()} in {self.text!r}"
         )
 
-    def descend(self) -> None:
-        self.depth += 1
-        if self.depth > MAX_DEPTH:
+    def descend(self, frames: int) -> None:
+        """Count the ``frames`` of recursion the parser is about to enter; refuse too many.
+
+        The formula's own depth is checked as its nodes are built (a node deeper than
+        MAX_DEPTH is refused); this bounds the recursion before any node exists, as in
+        ``((((a))))``. A parenthesis costs 7 frames (``parse_atom`` back to ``parse_atom``),
+        a unary operator or ``U`` one. The printed form of a formula at MAX_DEPTH costs at
+        most 7.5 frames a level (``a U (b & (c U (d & …)))``), within the bound of
+        ``8 · MAX_DEPTH``, so every formula that can be built parses back from its text.
+        """
+        self.depth += frames
+        if self.depth > _MAX_PARSER_FRAMES:
             raise ValueError(
-                f"formula nests deeper than {MAX_DEPTH} levels at position {self.current.position} "
+                f"formula nests deeper than {MAX_DEPTH} levels (hytl_envs.ltl.MAX_DEPTH): too many "
+                f"nested operators and parentheses at position {self.current.position} "
                 f"in {self.text[:40]!r}..."
             )
 
@@ -155,7 +169,7 @@ class _Parser:
         left = self.parse_unary()
         if self.at_operator(UNTIL):
             self.advance()
-            self.descend()
+            self.descend(1)
             right = self.parse_until()
             self.depth -= 1
             return build(UNTIL, left, right)
@@ -165,7 +179,7 @@ class _Parser:
         token = self.current
         if token.kind == "op" and _OPERATORS[token.text] in UNARY_OPS:
             self.advance()
-            self.descend()
+            self.descend(1)
             operand = self.parse_unary()
             self.depth -= 1
             return build(_OPERATORS[token.text], operand)
@@ -181,9 +195,9 @@ class _Parser:
             return TRUE if token.text == "true" else FALSE
         if token.kind == "(":
             self.advance()
-            self.descend()
+            self.descend(_PARENTHESIS_FRAMES)
             formula = self.parse_or()
-            self.depth -= 1
+            self.depth -= _PARENTHESIS_FRAMES
             if self.current.kind != ")":
                 raise self.error(f"')' to close the '(' at position {token.position}")
             self.advance()

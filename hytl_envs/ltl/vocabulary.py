@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -128,17 +129,28 @@ class Vocabulary:
     def decode(self, ids: Sequence[int] | np.ndarray) -> Formula:
         """The formula of a (padded) id sequence; the inverse of :meth:`encode`.
 
-        :raises ValueError: on an unknown id, a truncated sequence, or tokens after the formula.
+        Ids are integers: Python or numpy integers (the env's observation is ``int16``), or
+        floats holding an exact integer (``9.0``), since an observation may have passed through a
+        wrapper that casts it to float. Anything else is refused rather than truncated: ``9.7``,
+        ``True``, NaN, infinities, ``None``, strings, and integers outside ``0…len(self) - 1``.
+
+        :raises ValueError: on a malformed or unknown id (naming its position and value), a
+            truncated sequence, or tokens after the formula.
         """
-        values = [int(value) for value in np.asarray(ids).reshape(-1)]
+        raw = (
+            ids.reshape(-1).tolist()
+            if isinstance(ids, np.ndarray)
+            else np.asarray(ids, dtype=object).reshape(-1).tolist()
+        )
+        values = [self._checked_id(value, position) for position, value in enumerate(raw)]
         length = len(values)
         while length and values[length - 1] == PAD:
             length -= 1
         if length == 0:
             raise ValueError("cannot decode an empty (all-padding) token sequence")
-        # Build bottom-up from the right: a prefix expression read backwards is postfix.
+        # Build bottom-up from the right: a prefix expression read backwards is postfix. The loop
+        # never recurses; a node deeper than MAX_DEPTH is refused as it is built.
         stack: list[Formula] = []
-        depths: list[int] = []  # nesting depth of each stack entry: deep input is refused, not recursed
         ops_by_id = {index: op for op, index in self._operator_ids.items()}
         props_by_id = {index: name for name, index in self._proposition_ids.items()}
         for position in range(length - 1, -1, -1):
@@ -149,29 +161,43 @@ class Vocabulary:
                 if len(stack) < arity:
                     raise ValueError(f"operator '{op}' at position {position} is missing operands")
                 operands = [stack.pop() for _ in range(arity)]
-                depth = 1 + max(depths.pop() for _ in range(arity))
-                if depth > MAX_DEPTH:
+                if 1 + max(operand.depth for operand in operands) > MAX_DEPTH:
                     raise ValueError(
-                        f"token sequence nests deeper than {MAX_DEPTH} levels at position {position}"
+                        f"token sequence nests deeper than {MAX_DEPTH} levels (hytl_envs.ltl.MAX_DEPTH) "
+                        f"at position {position}"
                     )
                 stack.append(build(op, *operands))
-                depths.append(depth)
             elif token == 7:
                 stack.append(TRUE)
-                depths.append(0)
             elif token == 8:
                 stack.append(FALSE)
-                depths.append(0)
             elif token in props_by_id:
                 stack.append(Prop(props_by_id[token]))
-                depths.append(0)
-            else:
+            else:  # padding inside the sequence: _checked_id refused every other unknown id
                 raise ValueError(
                     f"unknown token id {token} at position {position}; ids are 1…{len(self) - 1}"
                 )
         if len(stack) != 1:
             raise ValueError(f"token sequence holds {len(stack)} formulas, not one: {values[:length]}")
         return stack[0]
+
+    def _checked_id(self, value: object, position: int) -> int:
+        """``value`` as a token id, or ``ValueError`` naming ``position`` and ``value``."""
+        if isinstance(value, np.generic):
+            value = value.item()  # numpy scalars as Python ones (np.bool_ as bool: refused)
+        if isinstance(value, int) and not isinstance(value, bool):
+            token = value
+        elif isinstance(value, float) and math.isfinite(value) and value.is_integer():
+            token = int(value)
+        else:
+            raise ValueError(
+                f"token id at position {position} is {value!r}: ids are integers 0…{len(self) - 1}"
+            )
+        if not 0 <= token < len(self):
+            raise ValueError(
+                f"unknown token id {value!r} at position {position}; ids are 0 (padding) and 1…{len(self) - 1}"
+            )
+        return token
 
 
 __all__ = ["CONSTANT_TOKENS", "OPERATOR_ARITY", "OPERATOR_TOKENS", "PAD", "Vocabulary"]

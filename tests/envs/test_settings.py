@@ -89,3 +89,20 @@ def test_valid_numbers_of_any_numeric_type_reach_the_model(env_class) -> None:
             max_len=16,
             render_size=np.array([32, 48]),
         )
+
+
+def test_a_formula_at_the_depth_limit_is_checked_like_any_other(env_class) -> None:
+    """The deepest formula the LTL layer builds is checked without recursing out of the stack."""
+    from hytl_envs.ltl import MAX_DEPTH, Eventually, Prop, Until
+
+    proposition = Prop(env_class.task.propositions[0])
+    deepest = proposition
+    for _ in range(MAX_DEPTH):
+        deepest = Until(proposition, deepest) if deepest.op == "eventually" else Eventually(deepest)
+    assert deepest.depth == MAX_DEPTH
+    with pytest.raises(ValueError, match="tokens, more than max_len=32"):
+        env_class(ltl=deepest)
+    with pytest.raises(AssertionError, match="robosuite model was built"):
+        env_class(ltl=deepest, max_len=2 * MAX_DEPTH)
+    with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels"):
+        Eventually(deepest)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import pickle
 import re
 
@@ -246,6 +247,51 @@ def test_vocabulary_errors_name_the_problem() -> None:
         Vocabulary(["a", "a"])
     with pytest.raises(ValueError, match="invalid proposition name"):
         Vocabulary(["Cube"])
+
+
+@pytest.mark.parametrize(
+    ("ids", "position", "value"),
+    [
+        ([3, 9.7], 1, "9.7"),
+        ([3, True], 1, "True"),
+        ([3, np.bool_(True)], 1, "True"),
+        ([3, math.nan], 1, "nan"),
+        ([3, math.inf], 1, "inf"),
+        ([3, -math.inf], 1, "-inf"),
+        ([None], 0, "None"),
+        ([3, "9"], 1, "'9'"),
+        ([3, 11], 1, "11"),
+        ([3, -1], 1, "-1"),
+        ([3, 9, 2**70], 2, str(2**70)),
+        (np.array([3, 9.5]), 1, "9.5"),
+        (np.array([3.0, 1e30]), 1, "1e+30"),
+    ],
+)
+def test_malformed_token_ids_are_refused_naming_position_and_value(ids, position, value) -> None:
+    vocab = Vocabulary(["a", "b"])
+    with pytest.raises(
+        ValueError,
+        match=rf"token id {re.escape(value)} at position {position}|at position {position} is {re.escape(value)}",
+    ):
+        vocab.decode(ids)
+
+
+def test_integer_ids_of_any_type_decode() -> None:
+    vocab = Vocabulary(["a", "b"])
+    formula = parse("F(a & F b)")
+    ids = vocab.encode(formula, 8)
+    for variant in (
+        ids,
+        ids.astype(np.int64),
+        ids.astype(np.uint8),
+        ids.tolist(),
+        [np.int16(i) for i in ids],
+    ):
+        assert vocab.decode(variant) == formula
+    # An observation cast to float by a wrapper holds exact integers: those decode too.
+    for variant in (ids.astype(np.float32), ids.astype(np.float64), [float(i) for i in ids]):
+        assert vocab.decode(variant) == formula
+    assert vocab.decode(np.int64(9)) == Prop("a")
 
 
 # -- property-based tests against a direct evaluator -------------------------------------------------------

@@ -1,0 +1,137 @@
+"""The one depth limit: every formula that can be built works; one level more is refused."""
+
+from __future__ import annotations
+
+import itertools
+import pickle
+import sys
+from collections.abc import Callable
+
+import pytest
+
+from hytl_envs.ltl import (
+    FALSE,
+    MAX_DEPTH,
+    TRUE,
+    And,
+    Eventually,
+    Formula,
+    Next,
+    Not,
+    Or,
+    Prop,
+    Until,
+    Vocabulary,
+    parse,
+    progress,
+    to_nnf,
+)
+
+A, B, C, D = (Prop(name) for name in "abcd")
+LABEL_SETS = [frozenset(s) for r in range(5) for s in itertools.combinations("abcd", r)]
+
+#: One level of each nesting pattern: wraps a formula in one (or, for the two-level patterns, two)
+#: levels. Together they cover every operator and each way the printer parenthesises.
+LEVELS: dict[str, Callable[[Formula, int], Formula]] = {
+    "eventually": lambda inner, i: Eventually(inner),
+    "next": lambda inner, i: Next(inner),
+    "until right": lambda inner, i: Until((A, B)[i % 2], inner),
+    "until left": lambda inner, i: Until(inner, (C, D)[i % 2]),
+    "sequence": lambda inner, i: Eventually(And((A, B, C)[i % 3], inner)) if i % 2 else And(D, inner),
+    "until and": lambda inner, i: Until(A, inner) if i % 2 else And(Not(B), inner),
+    "or and": lambda inner, i: Or(Not(A), inner) if i % 2 else And(B, Eventually(C), inner),
+    "negated": lambda inner, i: Not(And(A, inner)) if i % 2 else Not(Or(Not(B), inner)),
+}
+
+
+def nested(pattern: str, depth: int) -> Formula:
+    """``pattern`` repeated down to a literal, exactly ``depth`` levels deep."""
+    for leaf in (A, Not(B), Eventually(Next(C))):  # a two-level step overshoots from some leaves
+        formula, level = leaf, 0
+        try:
+            while formula.depth < depth:
+                formula, level = LEVELS[pattern](formula, level), level + 1
+        except ValueError:
+            continue
+        if formula.depth == depth:
+            return formula
+    raise AssertionError(f"no {pattern} formula of depth {depth}")
+
+
+@pytest.mark.parametrize("pattern", LEVELS)
+def test_every_formula_at_the_limit_prints_compares_pickles_and_progresses(pattern: str) -> None:
+    formula = nested(pattern, MAX_DEPTH)
+    assert formula.depth == MAX_DEPTH
+    # A margin for callers: all of it still works with a fifth of the default recursion limit used up.
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(limit - 200)
+    try:
+        text = str(formula)
+        rebuilt = parse(text, co_safe=False)
+        assert rebuilt == formula and rebuilt is not formula and str(rebuilt) == text
+        assert pickle.loads(pickle.dumps(formula)) == formula
+        assert Formula.from_tuple(formula.to_tuple(), co_safe=False) == formula
+        nnf = to_nnf(formula)
+        assert nnf.depth <= MAX_DEPTH
+        assert pickle.loads(pickle.dumps(nnf)) == nnf
+        if pattern == "negated":
+            return  # not co-safe: progression refuses it
+        refused = 0
+        for trace in itertools.product(LABEL_SETS, repeat=2):
+            state = formula
+            for labels in trace:
+                try:
+                    state = progress(state, labels)
+                except ValueError as error:  # progression grew past the limit: said so
+                    assert f"deeper than {MAX_DEPTH} levels" in str(error)
+                    refused += 1
+                    break
+                assert state.depth <= MAX_DEPTH
+                assert pickle.loads(pickle.dumps(state)) == state
+                assert parse(str(state)) == state
+        if pattern in ("eventually", "next", "sequence"):
+            assert refused == 0  # these never grow
+    finally:
+        sys.setrecursionlimit(limit)
+
+
+@pytest.mark.parametrize("pattern", LEVELS)
+def test_one_level_more_is_refused_by_every_constructor(pattern: str) -> None:
+    below = nested(pattern, MAX_DEPTH - 1)
+    for build in (Eventually, Next, Not, lambda f: Until(A, f), lambda f: And(A, f), lambda f: Or(A, f)):
+        inner = build(below)
+        if inner.depth < MAX_DEPTH:  # an & or | flattened into its own kind
+            continue
+        with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels"):
+            Eventually(inner)
+
+
+def test_deep_input_is_refused_by_parse_from_tuple_and_decode() -> None:
+    with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels"):
+        parse("F " * (MAX_DEPTH + 1) + "a")
+    assert parse("F " * MAX_DEPTH + "a").depth == MAX_DEPTH
+    assert parse("(" * 70 + "a" + ")" * 70) == A  # parentheses are not levels
+    for text in ["(" * 5000 + "a" + ")" * 5000, "X " * 5000 + "a"]:
+        with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels"):
+            parse(text)
+    deep: object = "a"
+    for _ in range(MAX_DEPTH + 1):
+        deep = ("next", deep)
+    with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels"):
+        Formula.from_tuple(deep)
+    vocab = Vocabulary(["a"])
+    assert vocab.decode([2] * MAX_DEPTH + [9]).depth == MAX_DEPTH
+    with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels.*at position 0"):
+        vocab.decode([2] * (MAX_DEPTH + 1) + [9])
+
+
+def test_wide_conjunctions_are_one_level() -> None:
+    names = [f"p{index}" for index in range(300)]
+    wide = And(*(Prop(name) for name in names))
+    assert wide.depth == 1
+    assert Formula.from_tuple(wide.to_tuple()) == wide  # 299 nested pairs, one level
+    assert pickle.loads(pickle.dumps(wide)) == wide
+    vocab = Vocabulary(names)
+    assert vocab.decode(vocab.encode(wide, 600)) == wide  # 299 "and" tokens, one level
+    assert progress(Eventually(wide), set(names)) == TRUE
+    assert progress(wide, set(names[1:])) == FALSE
