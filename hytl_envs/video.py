@@ -11,7 +11,7 @@ dark caption band below the rendered image, in Pillow's default font, with
   ``atomic by (dx, dy, dz), yaw +0.10, gripper close``, ``release`` (``reset`` at a reset);
 - ``LTL:`` the task formula progressed through the labels of this frame, i.e. what it would
   be if the primitive ended here: at a primitive's last step it is the formula the env reports
-  in ``info["ltl"]``; at a reset, the task formula (shortened with ``…`` if long);
+  in ``info["ltl"]``; at a reset, the task formula;
 - ``labels:`` the propositions that hold;
 
 and, in a dark box at the image's top left, ``step k/H``: the episode's low-level steps so far
@@ -33,9 +33,11 @@ Usage::
         ...  # env.step(...) until the episode ends; more episodes append to the same video
     recorder.save(path, fps=10)  # GIF (Pillow) or MP4 (ffmpeg on the PATH)
 
-``recorder.frames`` holds the captioned frames (``uint8``, ``(height + band, width, 3)``) and
-``recorder.captions`` their captions as text (``"step k/H"``, then the band's lines). The env must be made with
-``render_mode="rgb_array"``; frames narrower than ``min_width`` pixels are scaled up so that
+Lines too long for the band are wrapped, then shortened with ``…``. ``recorder.frames`` holds
+the captioned frames (``uint8``, ``(height + band, width, 3)``) and ``recorder.captions`` their
+captions as text (``"step k/H"``, then the band's lines). Under an SB3 ``DummyVecEnv``
+(``VideoRecorder(vec_env.envs[0])``) the automatic resets are recorded like any other. The env
+must be made with ``render_mode="rgb_array"``; frames narrower than ``min_width`` pixels are scaled up so that
 the captions stay readable. A recorder records until :meth:`VideoRecorder.detach` (or the end
 of the ``with`` block); an env has at most one recorder attached at a time. Without one the
 env renders nothing and the primitive loop pays one ``None`` check per low-level step.
@@ -212,7 +214,10 @@ class VideoRecorder:
     def _font_for(self, width: int) -> Any:
         if self._font is None:
             # Pillow's default font (scalable where Pillow has FreeType): 12 px at 256 px wide.
-            self._font = ImageFont.load_default(size=max(10, round(width / 21)))
+            try:
+                self._font = ImageFont.load_default(size=max(10, round(width / 21)))
+            except TypeError:  # Pillow < 10.1: the fixed-size bitmap font only
+                self._font = ImageFont.load_default()
         return self._font
 
     def _layout(self, command: str, formula: str, labels: str, width: int) -> list[str]:

@@ -93,6 +93,20 @@ def test_one_captioned_frame_per_low_level_step_and_reset(env, tmp_path):
         assert gif.size == (width, height) and gif.info["duration"] == 100
 
 
+def test_mp4_frames_are_piped_to_ffmpeg(env, tmp_path, monkeypatch):
+    """With a stand-in ffmpeg that stores its input: every frame's RGB bytes reach it, in order."""
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    fake.write_text('#!/bin/sh\nfor last; do :; done\ncat > "$last"\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
+    with VideoRecorder(env) as recorder:
+        env.reset(seed=3)
+        run_calls(env, CALLS[:1])
+    path = recorder.save(tmp_path / "lift.mp4", fps=10)
+    assert path.read_bytes() == b"".join(frame.tobytes() for frame in recorder.frames)
+
+
 def test_nothing_is_rendered_without_a_recorder(env, monkeypatch):
     base = env.unwrapped
     recorder = VideoRecorder(env)
