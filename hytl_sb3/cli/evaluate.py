@@ -5,13 +5,16 @@
 
 Prints and writes ``eval.json`` (success rate, mean return, mean low-level steps, the
 compositionality score of the task sketches, and every episode's sketch) and
-``action_sketch.png`` (one row per episode, one coloured cell per primitive call). With
-``--video`` it renders the episodes offscreen, one frame per primitive call, as a GIF (or an
-MP4 when ffmpeg is installed).
+``action_sketch.png`` (one row per episode, one coloured cell per primitive call, long episodes
+wrapped, each episode's first success marked). With ``--video`` it renders the episodes
+offscreen at the control rate, one captioned frame per low-level step
+(:class:`hytl_envs.video.VideoRecorder`: the primitive and its command, the progressed formula,
+the labels that hold, the step count), as a GIF at 10 fps (or an MP4 when ffmpeg is installed).
 
-Compositionality (see :mod:`hytl_sb3.metrics`): the mean over pairs of different episodes of
-``1 − Lev(a, b) / max(|a|, |b|)``, where ``a``, ``b`` are the episodes' primitive sequences cut
-at the first success and an ``atomic`` call never matches anything.
+Compositionality (see :mod:`hytl_sb3.metrics`): over the successful episodes only (undefined
+with fewer than two), the mean over pairs of ``1 − Lev(a, b) / max(|a|, |b|)``, where ``a``,
+``b`` are the episodes' primitive sequences cut at the first success and an ``atomic`` call
+never matches anything.
 """
 
 from __future__ import annotations
@@ -52,32 +55,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def write_video(frames: list[np.ndarray], path: Path, fps: int) -> Path:
-    """Write RGB frames as a GIF (Pillow) or an MP4 (matplotlib's ffmpeg writer)."""
-    if path.suffix.lower() == ".gif":
-        from PIL import Image
-
-        images = [Image.fromarray(frame) for frame in frames]
-        images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-        return path
-    if path.suffix.lower() == ".mp4":
-        import matplotlib.animation as animation
-        import matplotlib.pyplot as plt
-
-        if not animation.FFMpegWriter.isAvailable():
-            raise UsageError("writing an MP4 needs ffmpeg on the PATH; ask for a .gif instead")
-        figure = plt.figure(figsize=(frames[0].shape[1] / 100, frames[0].shape[0] / 100), dpi=100)
-        image = figure.figimage(frames[0])
-        writer = animation.FFMpegWriter(fps=fps)
-        with writer.saving(figure, str(path), dpi=100):
-            for frame in frames:
-                image.set_data(frame)
-                writer.grab_frame()
-        plt.close(figure)
-        return path
-    raise UsageError(f"--video {path}: use a .gif or .mp4 file name")
-
-
 def _without_nan(value: Any) -> Any:
     """``value`` with every NaN float replaced by ``None`` (``null`` in strict JSON)."""
     if isinstance(value, float) and not np.isfinite(value):
@@ -98,6 +75,13 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if args.episodes <= 0:
         raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.video is not None:
+        from hytl_envs.video import check_video_path
+
+        args.video.parent.mkdir(parents=True, exist_ok=True)  # e.g. inside --out
+        try:
+            check_video_path(args.video)  # before any episode runs
+        except ValueError as error:
+            raise UsageError(f"--video {args.video}: {error}") from error
         prepare_offscreen_rendering()  # before robosuite is imported
     from hytl_sb3.analysis.plots import plot_action_sketches
     from hytl_sb3.runs.envs import make_vec_env
@@ -110,16 +94,19 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if args.video is not None:
         env_kwargs["render_mode"] = "rgb_array"
     env = make_vec_env(options.env, preset, 1, None, env_kwargs, "dummy")
-    frames: list[np.ndarray] = []
+    recorder = None
     try:
         model, checkpoint = load_run_model(run_folder, env, args.checkpoint, tool="hytl-eval")
         path = checkpoint.path
         seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + options.seed
-        grab = (lambda vec_env: frames.append(vec_env.env_method("render")[0])) if args.video else None
+        if args.video is not None:
+            from hytl_envs.video import VideoRecorder
+
+            recorder = VideoRecorder(env.envs[0])  # one captioned frame per low-level step
         with tqdm(total=args.episodes, unit="episode", desc="hytl-eval", disable=None) as bar:
-            result = evaluate(
-                model, env, args.episodes, seed=seed, on_step=grab, on_episode=lambda _: bar.update()
-            )
+            result = evaluate(model, env, args.episodes, seed=seed, on_episode=lambda _: bar.update())
+        if recorder is not None:
+            recorder.detach()
     finally:
         env.close()
 
@@ -151,8 +138,9 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         args.out / "action_sketch.png",
         title=f"{preset.name} on {options.env}: primitive calls per episode",
     )
-    if args.video is not None:
-        write_video(frames, args.video, fps=2)
+    if recorder is not None:
+        recorder.save(args.video, fps=10)
+        print(f"wrote {args.video} ({len(recorder.frames)} frames at 10 fps)")
 
     print(f"{preset.name} on {options.env} ({path}), {args.episodes} episodes from seed {seed}:")
     for key in (

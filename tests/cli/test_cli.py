@@ -16,9 +16,13 @@ import numpy as np
 import pytest
 
 from hytl_sb3.cli import evaluate, explain, plot
+from hytl_sb3.cli.common import UsageError
 from hytl_sb3.cli.train import train
 from hytl_sb3.runs import RunFolder
 from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
+
+#: A short Lift run of the maple preset.
+LIFT_SHORT = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--steps", "40", "--eval-every", "40"]
 
 
 def _train(tmp: Path, algo: str, seed: int, tiny: list[str], steps: int = 200) -> Path:
@@ -236,15 +240,35 @@ def test_console_scripts_are_installed() -> None:
         assert "usage" in result.stdout
 
 
-@pytest.mark.expensive
-def test_eval_renders_a_gif(runs: dict[tuple[str, int], Path], tmp_path: Path) -> None:
+def test_eval_renders_a_captioned_gif_at_the_control_rate(tmp_path: Path, tiny: list[str]) -> None:
     from PIL import Image
 
+    out = tmp_path / "short"  # 12-step episodes keep the rendering short
+    train(
+        [
+            *LIFT_SHORT,
+            "--out",
+            str(out),
+            "--env-kwarg",
+            "horizon=12",
+            "--env-kwarg",
+            "render_size=[96, 96]",
+            *tiny,
+        ]
+    )
     video = tmp_path / "episode.gif"
-    evaluate.run([str(runs[("hytl", 0)]), "--episodes", "1", "--out", str(tmp_path), "--video", str(video)])
-    with Image.open(video) as image:
-        assert image.size == (256, 256)
-        assert image.n_frames > 1
+    evaluate.run([str(out), "--episodes", "1", "--out", str(tmp_path / "eval"), "--video", str(video)])
+    with Image.open(video) as image:  # the render, scaled up to 256 wide, above its caption band
+        assert image.size[0] == 256 and image.size[1] > 256
+        steps = json.loads((tmp_path / "eval" / "eval.json").read_text())["episodes_detail"][0][
+            "low_level_steps"
+        ]
+        assert image.n_frames >= steps + 1  # a frame per low-level step, and the reset's
+        assert image.info["duration"] == 100  # 10 fps
+    with pytest.raises(UsageError, match=r"ffmpeg|gif"):
+        evaluate.run(
+            [str(out), "--episodes", "1", "--out", str(tmp_path / "e"), "--video", str(tmp_path / "x.avi")]
+        )
 
 
 def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
