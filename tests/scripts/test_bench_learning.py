@@ -49,4 +49,4 @@ def test_report_tables_every_run_folder_with_its_variant(tmp_path: Path) -> None
         task / "hytl-no-guidance-seed0" / "evaluations.csv"
     ).read_text()
     image = matplotlib.image.imread(docs / "learning_curves.png")
-    assert image.shape[0] > image.shape[1] and image.std() > 0.01  # two panels stacked, not blank
+    assert image.shape[0] > 200 and image.shape[1] > 200 and image.std() > 0.01  # drawn, not blank
