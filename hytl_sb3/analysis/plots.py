@@ -258,7 +258,9 @@ def _draw_curves(
             else (values.min(axis=0), values.max(axis=0))
         )
         colour = colours[method]
-        axes.plot(grid, mean, color=colour, label=f"{method} (n={len(seeds)})")
+        # a marker per point where a curve is too short to show as a line (an early run)
+        marker = "o" if len(grid) < 3 else None
+        axes.plot(grid, mean, color=colour, marker=marker, label=f"{method} (n={len(seeds)})")
         axes.fill_between(grid, low, high, color=colour, alpha=0.2)
 
 
