@@ -28,7 +28,7 @@ import pickle
 import re
 import shutil
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -130,11 +130,7 @@ def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
     pos, full = int(meta[0]), bool(meta[1])
     rows = {len(array) for array in stored.values()}
     filled = buffer.buffer_size if full else pos
-    if (
-        rows != {filled}
-        or not 0 <= pos <= buffer.buffer_size
-        or (full and len(rows) and filled > buffer.buffer_size)
-    ):
+    if rows != {filled} or not 0 <= pos <= buffer.buffer_size:
         raise CheckpointError(
             f"{path}: {rows} rows at position {pos} do not fit a buffer of {buffer.buffer_size}"
         )
@@ -149,7 +145,7 @@ def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
             raise CheckpointError(f"{path}: {name} holds NaN or infinite values")
     for name, array in stored.items():
         targets[name][:filled] = array
-    buffer.pos, buffer.full = pos % buffer.buffer_size if full else pos, full
+    buffer.pos, buffer.full = pos, full
 
 
 # -- the model's tensors and counters ------------------------------------------------------------
@@ -266,24 +262,36 @@ def save_checkpoint(
     shutil.rmtree(final.path, ignore_errors=True)
     os.replace(staging.path, final.path)
     write_json_atomic(run.latest_pointer, {"checkpoint": final.name})
-    _rotate(run, keep, run_id)
+    _rotate(run, keep, run_id, final)
     return final
 
 
-def _rotate(run: RunFolder, keep: int, run_id: str | None) -> None:
-    """Keep the newest ``keep`` intact checkpoints and every intact milestone; delete the rest."""
+def _rotate(run: RunFolder, keep: int, run_id: str | None, newest: Checkpoint) -> None:
+    """Keep the newest ``keep`` intact checkpoints and every milestone; delete the rest.
+
+    Only the checkpoints up to the ``keep``-th intact one are checked (``newest``, just written,
+    counts as intact); older ones are deleted unless their state marks them a milestone, so a
+    save hashes at most ``keep - 1`` older checkpoints whatever the number of milestones.
+    """
     intact = 0
     for checkpoint in reversed(run.checkpoints()):
-        try:
-            state = validate_checkpoint(checkpoint.path, run_id)
-        except CheckpointError:
-            if intact >= keep:
+        if intact >= keep:
+            if not _is_milestone(checkpoint):
                 shutil.rmtree(checkpoint.path, ignore_errors=True)
             continue
-        if intact < keep:
-            intact += 1
-        elif not state.get("milestone"):
-            shutil.rmtree(checkpoint.path, ignore_errors=True)
+        if checkpoint != newest:
+            try:
+                validate_checkpoint(checkpoint.path, run_id)
+            except CheckpointError:
+                continue  # damaged: it does not count, and readers skip it
+        intact += 1
+
+
+def _is_milestone(checkpoint: Checkpoint) -> bool:
+    try:
+        return read_json_table(checkpoint.state, CheckpointError).get("milestone") is True
+    except (CheckpointError, OSError):
+        return False
 
 
 def validate_checkpoint(folder: str | Path, run_id: str | None = None) -> dict[str, Any]:
@@ -424,13 +432,13 @@ def load_checkpoint(
 
 def remove_staging(run: RunFolder) -> list[Path]:
     """Delete what a killed write left behind (staging checkpoints and temporary files)."""
-    leftovers: list[Path] = []
-    for folder in (run.checkpoints_dir, run.path):
-        if folder.is_dir():
-            leftovers += [path for path in folder.iterdir() if path.name.startswith((".step_", ".tmp_"))]
-            leftovers += [
-                path for path in folder.iterdir() if path.name.endswith(".tmp") and path.name.startswith(".")
-            ]
+
+    def leftover(path: Path) -> bool:  # see RunFolder.staging_checkpoint, temporary, write_json_atomic
+        name = path.name
+        return name.startswith((".step_", ".tmp_")) or (name.startswith(".") and name.endswith(".tmp"))
+
+    folders = [folder for folder in (run.checkpoints_dir, run.path) if folder.is_dir()]
+    leftovers = [path for folder in folders for path in folder.iterdir() if leftover(path)]
     for path in leftovers:
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)
@@ -451,7 +459,3 @@ def checkpoint_for(run: RunFolder, checkpoint: str) -> Checkpoint:
             f"no checkpoint {checkpoint!r}; checkpoints of this run: {', '.join(available) or 'none'}"
         )
     return Checkpoint(folder)
-
-
-def names(checkpoints: Iterable[Checkpoint]) -> str:
-    return ", ".join(checkpoint.name for checkpoint in checkpoints) or "none"
