@@ -433,12 +433,11 @@ def load_checkpoint(
 def remove_staging(run: RunFolder) -> list[Path]:
     """Delete what a killed write left behind (staging checkpoints and temporary files)."""
 
-    def leftover(path: Path) -> bool:  # see RunFolder.staging_checkpoint, temporary, write_json_atomic
-        name = path.name
-        return name.startswith((".step_", ".tmp_")) or (name.startswith(".") and name.endswith(".tmp"))
-
+    # the names of RunFolder.staging_checkpoint and RunFolder.temporary (and write_json_atomic)
     folders = [folder for folder in (run.checkpoints_dir, run.path) if folder.is_dir()]
-    leftovers = [path for folder in folders for path in folder.iterdir() if leftover(path)]
+    leftovers = [
+        path for folder in folders for path in folder.iterdir() if path.name.startswith((".step_", ".tmp_"))
+    ]
     for path in leftovers:
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)

@@ -60,7 +60,7 @@ def read_json_table(path: Path, error: type[RunError] = RunError) -> dict[str, A
 
 def write_json_atomic(path: Path, payload: Any) -> None:
     """Write JSON next to ``path`` and rename it into place (atomic on POSIX)."""
-    temporary = path.with_name(f".{path.name}.tmp")
+    temporary = path.with_name(f".tmp_{path.name}")  # the prefix RunFolder.temporary uses
     temporary.write_text(json.dumps(payload, indent=2, sort_keys=True, default=str))
     os.replace(temporary, path)
 

@@ -8,6 +8,7 @@ what a sweep builds from its grid file, and what ``config.json`` records. The pr
 from __future__ import annotations
 
 import dataclasses
+import json
 import platform
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -194,8 +195,6 @@ def package_versions() -> dict[str, str]:
 
 def preset_to_json(preset: MethodPreset) -> dict[str, Any]:
     """A preset as JSON-friendly values (tuples become lists)."""
-    import json
-
     return json.loads(json.dumps(dataclasses.asdict(preset)))
 
 

@@ -230,7 +230,7 @@ def test_leftovers_of_a_killed_write_are_removed(model: SAC, tmp_path: Path) -> 
     _save(model, tmp_path, 100)
     (run.checkpoints_dir / ".step_000000200.partial").mkdir()
     (tmp_path / ".tmp_final_model.zip").write_bytes(b"half")
-    (tmp_path / ".config.json.tmp").write_text("{")
+    (tmp_path / ".tmp_config.json").write_text("{")
     assert latest_checkpoint(run).name == "step_000000100"
     assert len(remove_staging(run)) == 3
     assert sorted(path.name for path in run.checkpoints_dir.iterdir()) == ["latest.json", "step_000000100"]
