@@ -51,10 +51,9 @@ def plot_action_sketches(
     :param row_labels: a label per episode (default ``ep 0``, ``ep 1``, …)
     :param calls_per_line: the most cells on one line
     """
-    figure = action_sketch_figure(primitives, successes, title, row_labels, calls_per_line)
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return Path(path)
+    return _save(
+        action_sketch_figure(primitives, successes, title, row_labels, calls_per_line), path, tight=False
+    )
 
 
 def action_sketch_figure(
@@ -164,20 +163,13 @@ def _sketch_line_label(
     return f"{name}  {span}" if line == 0 else span
 
 
-def _save(figure: plt.Figure, path: str | Path) -> Path:
-    """Lay out, write and close a figure."""
-    figure.tight_layout()
+def _save(figure: plt.Figure, path: str | Path, tight: bool = True) -> Path:
+    """Lay out (``tight``: with ``tight_layout``; else the figure's own layout), write and close a figure."""
+    if tight:
+        figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return Path(path)
-
-
-def mean_and_std_on_grid(
-    curves: Sequence[tuple[np.ndarray, np.ndarray]], points: int = 100
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Interpolate several (x, y) curves onto a common x grid (where they all exist)."""
-    grid, values = _on_common_grid(curves, points)
-    return grid, values.mean(axis=0), values.std(axis=0)
 
 
 def plot_learning_curves(
@@ -298,10 +290,7 @@ def plot_attcat_heatmaps(
     :param floor: the absolute score below which a layer counts as ≈0 (scores are changes of
         the explained logit: a millionth of one is no contribution)
     """
-    figure = attcat_figure(panels, tokens, negligible, floor)
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return Path(path)
+    return _save(attcat_figure(panels, tokens, negligible, floor), path, tight=False)
 
 
 def attcat_figure(

@@ -89,14 +89,16 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     from hytl_sb3.runs.models import load_run_model, read_run
 
     run_folder = RunFolder(args.run_dir)
-    _, options, preset, _ = read_run(run_folder)
+    _, options, preset, run_id = read_run(run_folder)
     env_kwargs = dict(options.env_kwargs)
     if args.video is not None:
         env_kwargs["render_mode"] = "rgb_array"
     env = make_vec_env(options.env, preset, 1, None, env_kwargs, "dummy")
     recorder = None
     try:
-        model, checkpoint = load_run_model(run_folder, env, args.checkpoint, tool="hytl-eval")
+        model, checkpoint = load_run_model(
+            run_folder, env, args.checkpoint, tool="hytl-eval", recorded=(preset, run_id)
+        )
         path = checkpoint.path
         seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + options.seed
         if args.video is not None:

@@ -65,7 +65,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
 
     quiet_robosuite(verbose=args.verbose)
     run_folder = RunFolder(args.run_dir)
-    _, options, preset, _ = read_run(run_folder)
+    _, options, preset, run_id = read_run(run_folder)
     if preset.ltl_encoder != "transformer":
         raise UsageError(
             f"run {args.run_dir} uses preset {preset.name!r} without the LTL Transformer; "
@@ -80,7 +80,9 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         env.seed(args.seed)
         observation = {key: value[0] for key, value in env.reset().items()}
         for label, checkpoint in models.items():
-            model, chosen = load_run_model(run_folder, env, checkpoint, tool="hytl-explain")
+            model, chosen = load_run_model(
+                run_folder, env, checkpoint, tool="hytl-explain", recorded=(preset, run_id)
+            )
             scores, tokens, primitive = explain_model(model, observation)
             results[label] = {
                 "model": str(chosen.path),

@@ -63,6 +63,7 @@ class LowLevelStepCounter(BaseCallback):
         self.episodes = int(counters.get("episodes", 0))
         self.recent_successes: deque[bool] = deque(counters.get("recent_successes", []), maxlen=100)
         self.recent_lengths: deque[int] = deque(counters.get("recent_lengths", []), maxlen=100)
+        self._mean_length = float(np.mean(self.recent_lengths)) if self.recent_lengths else None
         self.start_time = time.time()
         self.start_steps = self.low_level_steps
 
@@ -87,7 +88,9 @@ class LowLevelStepCounter(BaseCallback):
 
     def _on_step(self) -> bool:
         infos = self.locals.get("infos", [])
-        dones = self.locals.get("dones", np.zeros(len(infos), dtype=bool))
+        dones = self.locals.get("dones")
+        if dones is None:
+            dones = [False] * len(infos)
         self.primitive_calls += len(infos)
         for info, done in zip(infos, dones, strict=False):
             self.low_level_steps += int(info.get("low_level_steps", 1))
@@ -95,12 +98,13 @@ class LowLevelStepCounter(BaseCallback):
                 self.episodes += 1
                 self.recent_successes.append(bool(info.get("is_success", False)))
                 self.recent_lengths.append(int(info.get("episode_low_level_steps", 0)))
+                self._mean_length = float(np.mean(self.recent_lengths))
         self.logger.record("time/low_level_steps", self.low_level_steps)
         self.logger.record("time/primitive_calls", self.primitive_calls)
         self.logger.record("time/episodes", self.episodes)
         self.logger.record("time/low_level_steps_per_s", self.speed)
-        if self.recent_lengths:
-            self.logger.record("rollout/ep_low_level_steps_mean", float(np.mean(self.recent_lengths)))
+        if self._mean_length is not None:
+            self.logger.record("rollout/ep_low_level_steps_mean", self._mean_length)
         if self.budget is not None and self.low_level_steps >= self.budget:
             store_pending_transition(self)
             return False
@@ -266,6 +270,7 @@ class LowLevelProgressBar(BaseCallback):
         self.min_seconds = min_seconds
         self.bar: tqdm | None = None
         self._reported: dict[str, float] | None = None
+        self._postfix_key: tuple[int, int] | None = None
         self._next_line_at = 0
         self._last_line_time = 0.0
 
@@ -289,9 +294,10 @@ class LowLevelProgressBar(BaseCallback):
             self._next_line_at = self.counter.low_level_steps
 
     def _status(self) -> dict[str, Any]:
+        rate = self.counter.success_rate
         status: dict[str, Any] = {
             "episodes": self.counter.episodes,
-            "success": "n/a" if np.isnan(self.counter.success_rate) else f"{self.counter.success_rate:.2f}",
+            "success": "n/a" if np.isnan(rate) else f"{rate:.2f}",
         }
         summary = self.evaluation.last_summary if self.evaluation is not None else None
         if summary is not None:
@@ -319,7 +325,10 @@ class LowLevelProgressBar(BaseCallback):
             )
         if self.bar is not None:
             self.bar.update(self.counter.low_level_steps - self.bar.n)
-            self.bar.set_postfix(self._status(), refresh=False)
+            postfix_key = (self.counter.episodes, id(summary))  # what the postfix shows changes
+            if postfix_key != self._postfix_key:
+                self._postfix_key = postfix_key
+                self.bar.set_postfix(self._status(), refresh=False)
         elif not self.disable and self.counter.low_level_steps >= self._next_line_at:
             now = time.time()
             if now - self._last_line_time >= self.min_seconds or self._last_line_time == 0.0:

@@ -25,7 +25,6 @@ import json
 import math
 import os
 import pickle
-import re
 import shutil
 from collections import deque
 from collections.abc import Callable
@@ -57,7 +56,6 @@ TRAINING_STATE = (
 #: Largest counter a checkpoint may hold (a sanity bound: 10^12 low-level steps).
 MAX_COUNT = 10**12
 _BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-_NAME = re.compile(r"step_\d{9}")
 
 #: Called with a checkpoint that was passed over and the reason.
 OnSkip = Callable[[Checkpoint, "CheckpointError"], None]
@@ -365,7 +363,7 @@ def _candidates(run: RunFolder) -> list[Checkpoint]:
     """The run's checkpoints newest first, ``latest.json``'s first when it names one of them."""
     found = list(reversed(run.checkpoints()))
     name = run.latest_name()
-    if name is not None and _NAME.fullmatch(name):
+    if name is not None:  # a name of none of them (e.g. outside the run) changes nothing
         pointed = [checkpoint for checkpoint in found if checkpoint.name == name]
         found = pointed + [checkpoint for checkpoint in found if checkpoint.name != name]
     return found

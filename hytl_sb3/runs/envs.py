@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import logging
 import signal
+import typing
 from collections.abc import Callable
 from typing import Any
 
@@ -15,9 +16,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 import hytl_envs
 from hytl_sb3.presets import MethodPreset, flatten_env
 from hytl_sb3.runs.folder import RunError
-from hytl_sb3.runs.options import check_env_id
+from hytl_sb3.runs.options import VecEnvKind, check_env_id
 
-VEC_ENV_KINDS = ("auto", "dummy", "subproc")
+VEC_ENV_KINDS = typing.get_args(VecEnvKind)
 #: The logger robosuite writes its console messages to.
 ROBOSUITE_LOGGER = "robosuite_logs"
 

@@ -84,16 +84,21 @@ def read_run(
 
 
 def load_run_model(
-    run: RunFolder, env: VecEnv, checkpoint: str | None = None, tool: str = "hytl"
+    run: RunFolder,
+    env: VecEnv,
+    checkpoint: str | None = None,
+    tool: str = "hytl",
+    recorded: tuple[MethodPreset, str] | None = None,
 ) -> tuple[HybridSAC, Checkpoint]:
     """The run's model with the weights of a checkpoint, for evaluation.
 
     :param checkpoint: a step count or checkpoint folder (``None``: the newest intact checkpoint,
         which is the final model once training has finished)
     :param tool: the name the skipped checkpoints are reported under
+    :param recorded: the run's preset and run id, when the caller has read them (:func:`read_run`)
     :raises RunError: for a damaged configuration or no usable checkpoint
     """
-    _, _, preset, run_id = read_run(run)
+    preset, run_id = recorded if recorded is not None else read_run(run)[2:]
     model = make_model(preset, env)
     if checkpoint is None:
         chosen, state = newest_intact(run, run_id, on_skip=report_skipped(tool))

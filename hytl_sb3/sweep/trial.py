@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from hytl_sb3.runs import RunError, RunFolder
-from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
+from hytl_sb3.runs.checkpoints import newest_intact
 from hytl_sb3.runs.folder import write_json_atomic
 from hytl_sb3.sweep.grid import Trial
 
@@ -48,7 +48,7 @@ class TrialFailed(RuntimeError):
 def checkpoint_steps(run: RunFolder) -> int | None:
     """The low-level steps of the run's newest checkpoint (``None``: no readable checkpoint)."""
     try:
-        return int(read_state(latest_checkpoint(run))["low_level_steps"])
+        return int(newest_intact(run)[1]["low_level_steps"])
     except (RunError, KeyError, ValueError):
         return None
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import base64
 import json
+import pickle
 import shutil
 import subprocess
 import sys
@@ -15,6 +17,7 @@ import pytest
 from hytl_sb3.cli import evaluate
 from hytl_sb3.cli.train import main as train_main
 from hytl_sb3.cli.train import train
+from hytl_sb3.hybrid_sac import HybridSAC
 from hytl_sb3.runs import RunFolder
 from hytl_sb3.runs.checkpoints import read_state
 
@@ -75,11 +78,26 @@ def test_tools_never_read_the_zip_files(finished: Path, tmp_path: Path) -> None:
     run = tmp_path / "copied"
     shutil.copytree(finished, run)
     marker = tmp_path / "code-ran"
+    hostile = base64.b64encode(pickle.dumps(_TouchOnUnpickle(marker))).decode()
     with zipfile.ZipFile(run / "final_model.zip", "w") as archive:  # SB3's data entry, cloudpickled
-        archive.writestr("data", json.dumps({"policy_class": {":serialized:": "hostile"}}))
+        archive.writestr("data", json.dumps({"policy_class": {":serialized:": hostile}}))
+    with pytest.raises(Exception):  # noqa: B017 (the file is hostile: SB3's loader runs it)
+        HybridSAC.load(run / "final_model.zip")
+    assert marker.exists()  # so the file would run code if a tool loaded it
+    marker.unlink()
     report = evaluate.run([str(run), "--episodes", "1", "--out", str(tmp_path / "eval")])
     assert report["model"].endswith(RunFolder(run).checkpoints()[-1].name)
     assert not marker.exists()
+
+
+class _TouchOnUnpickle:
+    """Unpickling it creates a file: proof that code from a file ran."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
 
 
 def test_a_damaged_newest_checkpoint_is_skipped_and_said(
