@@ -438,33 +438,38 @@ class HyTLEnv(gymnasium.Env):
             if primitive not in PRIMITIVE_NAMES:
                 raise ValueError(f"unknown primitive {primitive!r}; expected one of {PRIMITIVE_NAMES}")
             return PRIMITIVE_NAMES.index(primitive)
-        if isinstance(primitive, (bool, np.bool_)) or not isinstance(primitive, (int, np.integer)):
+        if not _is_integer(primitive):
             raise ValueError(f"primitive must be a name or an index, got {primitive!r}")
         if not 0 <= int(primitive) < NUM_PRIMITIVES:
             raise ValueError(f"primitive index {primitive} out of range; expected one of {PRIMITIVE_NAMES}")
         return int(primitive)
 
     def _validate_action(self, action: Any) -> tuple[int, np.ndarray]:
-        expected = f"expected a (primitive, parameters) pair in {self.action_space}, got {action!r}"
+        def refuse(problem: str) -> ValueError:  # built only when an action is refused
+            return ValueError(
+                f"{problem}: expected a (primitive, parameters) pair in {self.action_space}, got {action!r}"
+            )
+
         if not isinstance(action, (tuple, list)) or len(action) != 2:
-            raise ValueError(f"bad action: {expected}")
+            raise refuse("bad action")
         primitive, params = action
         if isinstance(primitive, np.ndarray) and primitive.shape == ():
             primitive = primitive.item()
-        if (
-            isinstance(primitive, (bool, np.bool_))
-            or not isinstance(primitive, (int, np.integer))
-            or not 0 <= int(primitive) < NUM_PRIMITIVES
-        ):
-            raise ValueError(f"bad primitive index {primitive!r}: {expected}")
+        if not _is_integer(primitive) or not 0 <= int(primitive) < NUM_PRIMITIVES:
+            raise refuse(f"bad primitive index {primitive!r}")
         values = real_array(params)
         if values is None:
-            raise ValueError(f"action parameters are not real numbers: {expected}")
+            raise refuse("action parameters are not real numbers")
         if values.shape != (PARAM_DIM,):
-            raise ValueError(f"bad parameter shape {values.shape}: {expected}")
+            raise refuse(f"bad parameter shape {values.shape}")
         if not np.all(np.isfinite(values)):
             raise ValueError(f"action parameters must be finite, got {values}")
         return int(primitive), np.clip(values, -1.0, 1.0)
+
+
+def _is_integer(value: Any) -> bool:
+    """A Python or numpy integer, not a boolean."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 def as_keypoint_lists(keypoints: Mapping[str, Sequence[np.ndarray]]) -> dict[str, list[np.ndarray]]:

@@ -64,7 +64,8 @@ from hytl_envs.primitives import PrimitiveCommand
 #: File suffixes :meth:`VideoRecorder.save` writes, and what each needs.
 VIDEO_FORMATS = {".gif": "Pillow", ".mp4": "the ffmpeg program on the PATH"}
 
-#: Number of text lines of the caption band: the command, the formula, the labels.
+#: Number of text lines of the caption band: the command (up to 2), the formula (what is left
+#: but one) and the labels.
 CAPTION_LINES = 5
 
 _BAND_COLOUR = (20, 20, 20)
@@ -213,11 +214,8 @@ class VideoRecorder:
 
     def _font_for(self, width: int) -> Any:
         if self._font is None:
-            # Pillow's default font (scalable where Pillow has FreeType): 12 px at 256 px wide.
-            try:
-                self._font = ImageFont.load_default(size=max(10, round(width / 21)))
-            except TypeError:  # Pillow < 10.1: the fixed-size bitmap font only
-                self._font = ImageFont.load_default()
+            # Pillow's scalable default font (pillow>=10.1): 12 px at 256 px wide.
+            self._font = ImageFont.load_default(size=max(10, round(width / 21)))
         return self._font
 
     def _layout(self, command: str, formula: str, labels: str, width: int) -> list[str]:
@@ -252,7 +250,6 @@ def _margin(font: Any) -> int:
 
 
 def _line_height(font: Any) -> int:
-    # getbbox works on both the FreeType font and the bitmap fallback of Pillows without it.
     return font.getbbox("Ag|")[3] + 2
 
 
@@ -265,18 +262,15 @@ def _shorten(text: str, font: Any, width: float) -> str:
     return text.rstrip() + _ELLIPSIS
 
 
-def _wrap(
-    text: str, font: Any, width: float, max_lines: int, first_width: float | None = None, words: str = r"\S+"
-) -> list[str]:
+def _wrap(text: str, font: Any, width: float, max_lines: int, words: str = r"\S+") -> list[str]:
     """``text`` broken between ``words`` (a regular expression; default: at spaces) into at most
-    ``max_lines`` lines ``width`` pixels wide (the first one ``first_width``), the last one
-    shortened with ``…`` if the text does not fit."""
+    ``max_lines`` lines ``width`` pixels wide, the last one shortened with ``…`` if the text does
+    not fit."""
     lines: list[str] = []
     current = ""
     for word in re.findall(words, text):
-        room = first_width if first_width is not None and not lines else width
         candidate = f"{current} {word}" if current else word
-        if font.getlength(candidate) <= room or not current:
+        if font.getlength(candidate) <= width or not current:
             current = candidate
             continue
         lines.append(current)
@@ -284,8 +278,7 @@ def _wrap(
     lines.append(current)
     if len(lines) > max_lines:
         lines = [*lines[: max_lines - 1], " ".join(lines[max_lines - 1 :])]
-    rooms = [first_width if first_width is not None and index == 0 else width for index in range(len(lines))]
-    return [_shorten(line, font, room) for line, room in zip(lines, rooms, strict=True)]
+    return [_shorten(line, font, width) for line in lines]
 
 
 def _write_mp4(frames: Sequence[np.ndarray], path: Path, fps: float) -> None:

@@ -1,4 +1,4 @@
-"""Benchmark FastController against robosuite's env.step and the raw MuJoCo limit .
+"""Benchmark FastController against robosuite's env.step and the raw MuJoCo limit.
 
 In one process, on a stock robosuite task (Panda, OSC_POSE with absolute world-frame goals,
 10 Hz: 50 substeps of 2 ms), for the same random actions (workspace goals, top-down

@@ -9,7 +9,7 @@ HyTL-Lift-v0's (Dict ``state`` (21,) float32 + ``ltl`` (32,) int16 token ids of 
 formulas + the current ``waypoint``; 13-d flattened hybrid action), with the same network widths
 (256×256) and batch size (1024, MAPLE's). Plain SAC is SB3's ``SAC("MultiInputPolicy")``, which
 flattens the token ids into its MLP input. Rounds alternate between the two models and the
-median is reported, since the machine's speed drifts (performance.md: compare as ratios).
+median is reported, since the machine's speed drifts (docs/performance.md: compare as ratios).
 
 Usage::
 

@@ -167,7 +167,8 @@ class Formula:
         :param co_safe: refuse formulas outside the co-safe fragment (see :func:`check_co_safe`).
         :raises ValueError: on an unknown operator, a wrong number of operands, an invalid
             proposition name, a non-co-safe formula, or tuples nesting deeper than
-            ``MAX_DEPTH`` (the n-ary ``&``/``|`` of :meth:`to_tuple` nest n − 1 levels deep).
+            ``MAX_DEPTH`` (a right-nested chain of ``&`` or ``|`` pairs, as :meth:`to_tuple`
+            writes an n-ary one, counts as one level).
         """
         formula = _from_tuple(value, depth=0)
         if co_safe:

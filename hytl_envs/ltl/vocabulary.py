@@ -161,12 +161,13 @@ class Vocabulary:
                 if len(stack) < arity:
                     raise ValueError(f"operator '{op}' at position {position} is missing operands")
                 operands = [stack.pop() for _ in range(arity)]
-                if 1 + max(operand.depth for operand in operands) > MAX_DEPTH:
+                try:
+                    stack.append(build(op, *operands))  # Formula refuses a node beyond MAX_DEPTH
+                except ValueError:
                     raise ValueError(
                         f"token sequence nests deeper than {MAX_DEPTH} levels (hytl_envs.ltl.MAX_DEPTH) "
                         f"at position {position}"
-                    )
-                stack.append(build(op, *operands))
+                    ) from None
             elif token == 7:
                 stack.append(TRUE)
             elif token == 8:
@@ -175,7 +176,8 @@ class Vocabulary:
                 stack.append(Prop(props_by_id[token]))
             else:  # padding inside the sequence: _checked_id refused every other unknown id
                 raise ValueError(
-                    f"unknown token id {token} at position {position}; ids are 1…{len(self) - 1}"
+                    f"padding (id {token}) inside the token sequence at position {position}; "
+                    f"formula ids are 1…{len(self) - 1}"
                 )
         if len(stack) != 1:
             raise ValueError(f"token sequence holds {len(stack)} formulas, not one: {values[:length]}")

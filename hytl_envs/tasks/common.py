@@ -1,4 +1,4 @@
-"""What the HyTL task models share: MAPLE's common settings, the HyTL hooks, the env docstring.
+"""What the HyTL task models share: MAPLE's common settings and the HyTL hooks.
 
 Every task is a robosuite environment class that also lists :class:`HyTLTaskModel` (a plain
 mixin, not a robosuite env, so robosuite does not register it) first among its bases: the

@@ -207,8 +207,11 @@ def test_on_step_is_called_after_every_low_level_step():
     assert calls == [(step, step) for step in range(1, result.low_level_steps + 1)]
     grasp = PrimitiveCommand("grasp", target=np.array([0.1, 0.1, 0.82]), yaw=1.5)
     calls.clear()
-    result = execute(grasp, FakeArm(), CONFIG, 25, on_step=lambda steps: calls.append((steps, steps)))
-    assert [steps for steps, _ in calls] == list(range(1, result.low_level_steps + 1))
+    grasping = FakeArm()
+    result = execute(
+        grasp, grasping, CONFIG, 25, on_step=lambda steps: calls.append((steps, len(grasping.goals)))
+    )
+    assert calls == [(step, step) for step in range(1, result.low_level_steps + 1)]
 
 
 def test_config_replace():

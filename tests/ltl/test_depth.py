@@ -84,20 +84,19 @@ def test_every_formula_at_the_limit_prints_compares_pickles_and_progresses(patte
 
 @pytest.mark.parametrize("pattern", LEVELS)
 def test_one_level_more_is_refused_by_every_constructor(pattern: str) -> None:
-    below = nested(pattern, MAX_DEPTH - 1)
-    for build in (
-        ltl.Eventually,
-        ltl.Next,
-        ltl.Not,
-        lambda f: ltl.Until(A, f),
-        lambda f: ltl.And(A, f),
-        lambda f: ltl.Or(A, f),
+    at_limit = nested(pattern, MAX_DEPTH)
+    for op, build in (
+        ("eventually", ltl.Eventually),
+        ("next", ltl.Next),
+        ("not", ltl.Not),
+        ("until", lambda f: ltl.Until(A, f)),
+        ("and", lambda f: ltl.And(A, f)),
+        ("or", lambda f: ltl.Or(A, f)),
     ):
-        inner = build(below)
-        if inner.depth < MAX_DEPTH:  # an & or | flattened into its own kind
+        if op in ("and", "or") and at_limit.op == op:  # flattened into its own kind: no new level
             continue
         with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels"):
-            ltl.Eventually(inner)
+            build(at_limit)
 
 
 def test_deep_input_is_refused_by_parse_from_tuple_and_decode() -> None:

@@ -1,4 +1,4 @@
-"""The sc-LTL core: test vectors of ltl.md, properties against a direct evaluator, fuzzing."""
+"""The sc-LTL core: reference test vectors, properties against a direct evaluator, fuzzing."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def progress_trace(formula: Formula, trace: list[set[str]]) -> list[Formula]:
     return states
 
 
-# -- ltl.md test vectors, written out -------------------------------------------------------------
+# -- the reference test vectors, written out -------------------------------------------------------------
 PHI_AB = "F(a & F b)"
 PHI_ABC = "F(a & F(b & F c))"
 PHI_UNTIL = "!a U (b & (!c U d))"
@@ -59,7 +59,7 @@ VECTORS = [
 
 
 @pytest.mark.parametrize(("formula", "trace", "expected"), VECTORS)
-def test_ltl_md_vectors(formula: str, trace: list[set[str]], expected: list[str]) -> None:
+def test_reference_vectors(formula: str, trace: list[set[str]], expected: list[str]) -> None:
     assert progress_trace(parse(formula), trace) == [parse(text) for text in expected]
 
 
