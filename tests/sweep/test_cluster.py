@@ -31,8 +31,8 @@ seeds = 2
 cpus_per_trial = 1
 
 [train]
-steps = 1000                   # long enough that the node goes while its trial trains
-eval_every = 1000
+steps = 3000                   # long enough that the node goes (seconds) while its trial trains
+eval_every = 3000
 checkpoint_every = 100
 eval_episodes = 1
 learning_starts = 10
@@ -172,7 +172,7 @@ def test_trial_on_a_removed_node_is_retried_from_its_checkpoint(cluster: Any, tm
     assert len(resumed) == 1 and resumed[0]["from_low_level_steps"] >= sweep["checkpointed"] > 0
     for name in TRIALS:
         assert (out / name / "final_model.zip").is_file()
-        assert read_state(latest_checkpoint(out / name))["low_level_steps"] >= 1000
+        assert read_state(latest_checkpoint(out / name))["low_level_steps"] >= 3000
     (row,) = csv.DictReader((out / "summary.csv").open())
     assert (row["runs_finished"], row["runs"]) == ("2", "2")
     assert row["steps_to_90pct"] == "" or int(row["steps_to_90pct"]) > 0  # blank: the curve never rose
