@@ -33,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium
 from gymnasium import spaces
@@ -96,6 +96,15 @@ class MethodPreset:
     :param continuous_entropy_targets: ``H̄_p`` before/after the switch (``None``: ``(0, −P)``)
     :param entropy_switch_steps: gradient steps before the switch: MAPLE switches after 200
         epochs of 1000 gradient steps (600k low-level steps)
+    :param ent_coef_learning_rate: learning rate of the temperatures (``None``: ``learning_rate``)
+    :param parameter_loss_weighting: ``"policy"`` (MAPLE: each primitive's parameters trained
+        with weight ``π_k``) or ``"uniform"`` (every allowed primitive's parameters equally)
+    :param target_expectation: ``"sample"`` (MAPLE: one sampled next primitive in the critic
+        target) or ``"exact"`` (the expectation over the next primitives)
+    :param critic_layer_norm: LayerNorm in the Q-networks' hidden layers
+    :param max_grad_norm: gradient-norm clipping of the networks (``None``: off)
+    :param learning_rate_after_switch: the networks' learning rate after the entropy switch
+        (``None``: unchanged)
     :param net_arch: hidden layers of actor networks and Q-networks
     :param n_critics: number of Q-networks
     :param policy_kwargs: further :class:`hytl_sb3.HybridSACPolicy` arguments
@@ -133,6 +142,12 @@ class MethodPreset:
     discrete_entropy_scales: tuple[float, float] = (0.97, 0.5)
     continuous_entropy_targets: tuple[float, float] | None = None
     entropy_switch_steps: int = 200_000
+    ent_coef_learning_rate: float | None = None
+    parameter_loss_weighting: Literal["policy", "uniform"] = "policy"
+    target_expectation: Literal["sample", "exact"] = "sample"
+    critic_layer_norm: bool = False
+    max_grad_norm: float | None = None
+    learning_rate_after_switch: float | None = None
     net_arch: tuple[int, ...] = (256, 256)
     n_critics: int = 2
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -294,6 +309,12 @@ def make_model(
         way_dist=config.way_dist,
         waypoint_shaping_weight=waypoint_shaping_weight(config, facts.env_id),
         low_level_steps_per_gradient_step=config.low_level_steps_per_gradient_step,
+        ent_coef_learning_rate=config.ent_coef_learning_rate,
+        parameter_loss_weighting=config.parameter_loss_weighting,
+        target_expectation=config.target_expectation,
+        critic_layer_norm=config.critic_layer_norm,
+        max_grad_norm=config.max_grad_norm,
+        learning_rate_after_switch=config.learning_rate_after_switch,
         policy_kwargs=policy_kwargs,
         seed=config.seed,
         verbose=config.verbose,

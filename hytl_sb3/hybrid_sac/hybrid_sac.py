@@ -26,6 +26,10 @@ from hytl_sb3.waypoint_planning import WaypointGuidance
 
 SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
 
+#: Values of ``parameter_loss_weighting`` and ``target_expectation`` (MAPLE's first).
+PARAMETER_LOSS_WEIGHTINGS = ("policy", "uniform")
+TARGET_EXPECTATIONS = ("sample", "exact")
+
 
 class HybridSAC(SAC):
     """Hybrid soft actor-critic over a flattened parameterised action space (MAPLE, HyTL).
@@ -95,6 +99,22 @@ class HybridSAC(SAC):
         ``info["low_level_steps"]``, the remainder carried over), so a 15-step reach is worth
         five gradient steps and a 1-step atomic a third of one. ``None``: ``gradient_steps``
         per rollout, as SB3 (one per primitive call by default)
+    :param ent_coef_learning_rate: learning rate of the two temperatures (``None``: the
+        networks' ``learning_rate``). Adam moves ``log α`` by about this much per gradient step,
+        so it bounds how fast a temperature can answer a collapsing entropy (see
+        ``docs/learning/ablations.md``)
+    :param parameter_loss_weighting: how the parameter-determining part of the actor loss weighs
+        the primitives: ``"policy"`` (MAPLE: by ``π_k(k|s)``, so a primitive the policy stopped
+        choosing stops learning where to aim) or ``"uniform"`` (every allowed primitive's
+        parameters are trained equally; the primitive choice still follows ``π_k``)
+    :param target_expectation: the next-state soft value in the critic target: ``"sample"``
+        (MAPLE: one sampled next primitive ``k'``) or ``"exact"`` (the expectation over all ``K``
+        next primitives weighted by ``π_k(k'|s')``, each with its sampled parameters: no variance
+        from the choice of ``k'`` or from a rare ``k'``'s large ``−α_k log π_k``)
+    :param critic_layer_norm: a LayerNorm after each hidden layer of the Q-networks (RLPD)
+    :param max_grad_norm: clip the norm of the networks' gradient at each step (``None``: off)
+    :param learning_rate_after_switch: learning rate of the networks once the entropy targets
+        switch (``None``: unchanged)
     :param stats_window_size: window of the rollout statistics
     :param tensorboard_log: tensorboard log folder (``None``: no tensorboard)
     :param policy_kwargs: keyword arguments of :class:`HybridSACPolicy`
@@ -141,6 +161,12 @@ class HybridSAC(SAC):
         waypoint_shaping_weight: float = 0.0,
         planner_baseline_window: int = 100,
         low_level_steps_per_gradient_step: float | None = None,
+        ent_coef_learning_rate: float | None = None,
+        parameter_loss_weighting: str = "policy",
+        target_expectation: str = "sample",
+        critic_layer_norm: bool = False,
+        max_grad_norm: float | None = None,
+        learning_rate_after_switch: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -198,6 +224,25 @@ class HybridSAC(SAC):
             )
         self.low_level_steps_per_gradient_step = low_level_steps_per_gradient_step
         self._low_level_steps_to_train = 0.0
+        for name, value, choices in (
+            ("parameter_loss_weighting", parameter_loss_weighting, PARAMETER_LOSS_WEIGHTINGS),
+            ("target_expectation", target_expectation, TARGET_EXPECTATIONS),
+        ):
+            if value not in choices:
+                raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        for name, value in (
+            ("ent_coef_learning_rate", ent_coef_learning_rate),
+            ("max_grad_norm", max_grad_norm),
+            ("learning_rate_after_switch", learning_rate_after_switch),
+        ):
+            if value is not None and not value > 0:
+                raise ValueError(f"{name} must be positive or None, got {value}")
+        self.ent_coef_learning_rate = ent_coef_learning_rate
+        self.parameter_loss_weighting = parameter_loss_weighting
+        self.target_expectation = target_expectation
+        self.critic_layer_norm = critic_layer_norm
+        self.max_grad_norm = max_grad_norm
+        self.learning_rate_after_switch = learning_rate_after_switch
         if _init_setup_model:
             self._setup_model()
 
@@ -238,6 +283,8 @@ class HybridSAC(SAC):
         if self.policy_kwargs.pop("use_sde", False):
             raise ValueError("HybridSAC does not support gSDE")
         policy_kwargs = {"num_primitives": self.num_primitives, **self.policy_kwargs}
+        if self.critic_layer_norm:
+            policy_kwargs.setdefault("critic_layer_norm", True)
         if self.allowed_primitives is not None:
             policy_kwargs.setdefault("allowed_primitives", self.allowed_primitives)
         if self.use_waypoints:
@@ -260,7 +307,7 @@ class HybridSAC(SAC):
             True
         )
         self.ent_coef_optimizer = th.optim.Adam(
-            [self.log_ent_coef_discrete, self.log_ent_coef_continuous], lr=self.lr_schedule(1)
+            [self.log_ent_coef_discrete, self.log_ent_coef_continuous], lr=self._ent_coef_lr()
         )
         self._waypoint_rollout: WaypointRollout | None = None
         if self.use_waypoints:
@@ -284,6 +331,24 @@ class HybridSAC(SAC):
     def n_allowed_primitives(self) -> int:
         """Number of primitives the policy may choose."""
         return int(self.actor.allowed_mask.sum().item())
+
+    def _ent_coef_lr(self) -> float:
+        if self.ent_coef_learning_rate is not None:
+            return float(self.ent_coef_learning_rate)
+        return float(self.lr_schedule(self._current_progress_remaining))
+
+    def _update_learning_rates(self) -> None:
+        # SB3's schedule for the networks (or the after-switch rate), the temperatures' own rate.
+        network_lr = self.lr_schedule(self._current_progress_remaining)
+        if self.learning_rate_after_switch is not None and self._n_updates >= self.entropy_switch_steps:
+            network_lr = self.learning_rate_after_switch
+        self.logger.record("train/learning_rate", network_lr)
+        for optimizer, lr in (
+            (self.policy.optimizer, network_lr),
+            (self.ent_coef_optimizer, self._ent_coef_lr()),
+        ):
+            for group in optimizer.param_groups:
+                group["lr"] = lr
 
     def target_entropies(self) -> tuple[float, float]:
         """Current ``(H̄_k, H̄_p)`` of MAPLE's schedule."""
@@ -470,10 +535,11 @@ class HybridSAC(SAC):
             gradient_steps = int(self._low_level_steps_to_train // self.low_level_steps_per_gradient_step)
             self._low_level_steps_to_train -= gradient_steps * self.low_level_steps_per_gradient_step
         self.policy.set_training_mode(True)
-        self._update_learning_rate([self.policy.optimizer, self.ent_coef_optimizer])
+        self._update_learning_rates()
         policy, num_primitives = self.policy, self.num_primitives
         all_primitives = th.eye(num_primitives, device=self.device)
         logs: dict[str, list[th.Tensor]] = collections.defaultdict(list)
+        uniform_weights = self.actor.allowed_mask / self.actor.allowed_mask.sum()
 
         for gradient_step in range(gradient_steps):
             target_discrete, target_continuous = self.target_entropies()
@@ -494,17 +560,28 @@ class HybridSAC(SAC):
 
             with th.no_grad():
                 next_log_pi_k, next_parameters, next_log_pi_p = self.actor.sample_all(next_features)
-                next_primitive = self.actor.sample_primitive(next_log_pi_k)
-                rows = th.arange(batch_size, device=self.device)
-                next_actions = th.cat(
-                    [all_primitives[next_primitive], next_parameters[rows, next_primitive]], dim=1
-                )
-                next_q = self.critic_target(next_features, next_actions).min(dim=0).values
-                next_q = (
-                    next_q
-                    - ent_coef_discrete * next_log_pi_k[rows, next_primitive]
-                    - ent_coef_continuous * next_log_pi_p[rows, next_primitive]
-                )
+                if self.target_expectation == "exact":
+                    next_q = self._expected_next_value(
+                        next_features,
+                        next_log_pi_k,
+                        next_parameters,
+                        next_log_pi_p,
+                        ent_coef_discrete,
+                        ent_coef_continuous,
+                        all_primitives,
+                    )
+                else:
+                    next_primitive = self.actor.sample_primitive(next_log_pi_k)
+                    rows = th.arange(batch_size, device=self.device)
+                    next_actions = th.cat(
+                        [all_primitives[next_primitive], next_parameters[rows, next_primitive]], dim=1
+                    )
+                    next_q = self.critic_target(next_features, next_actions).min(dim=0).values
+                    next_q = (
+                        next_q
+                        - ent_coef_discrete * next_log_pi_k[rows, next_primitive]
+                        - ent_coef_continuous * next_log_pi_p[rows, next_primitive]
+                    )
                 target_q = data.rewards.flatten() + (1 - data.dones.flatten()) * discounts * next_q
 
             features_part = self.critic.features_part(features)
@@ -520,18 +597,33 @@ class HybridSAC(SAC):
             all_actions = th.cat([all_primitives.expand(batch_size, -1, -1), parameters], dim=2)
             q_pi = self.critic.from_features_part(features_part.detach(), all_actions, frozen=True)
             q_pi = q_pi.min(dim=0).values  # (B, K)
-            actor_loss = (
-                (pi_k * (ent_coef_discrete * log_pi_k + ent_coef_continuous * log_pi_p - q_pi)).sum(1).mean()
-            )
+            if self.parameter_loss_weighting == "policy":
+                actor_loss = (
+                    (pi_k * (ent_coef_discrete * log_pi_k + ent_coef_continuous * log_pi_p - q_pi))
+                    .sum(1)
+                    .mean()
+                )
+                parameter_weights = pi_k
+            else:
+                # The primitive choice sees every primitive's soft value as a constant; each
+                # allowed primitive's parameters are trained with the same weight.
+                parameter_weights = uniform_weights
+                parameter_value = ent_coef_continuous * log_pi_p - q_pi
+                actor_loss = (pi_k * (ent_coef_discrete * log_pi_k + parameter_value.detach())).sum(
+                    1
+                ).mean() + (parameter_weights * parameter_value).sum(1).mean()
 
             policy.optimizer.zero_grad()
             (critic_loss + actor_loss).backward()
+            if self.max_grad_norm is not None:
+                th.nn.utils.clip_grad_norm_(policy.optimizer.param_groups[0]["params"], self.max_grad_norm)
             policy.optimizer.step()
 
-            # Temperatures: entropies taken exactly over k (MAPLE).
+            # Temperatures: entropies taken exactly over k (MAPLE); the parameters' entropy with
+            # the weights their loss uses.
             with th.no_grad():
                 neg_entropy_discrete = (pi_k * log_pi_k).sum(1)
-                neg_entropy_continuous = (pi_k * log_pi_p).sum(1)
+                neg_entropy_continuous = (parameter_weights * log_pi_p).sum(1)
             ent_coef_discrete_loss = -(
                 self.log_ent_coef_discrete * (neg_entropy_discrete + target_discrete)
             ).mean()
@@ -572,6 +664,27 @@ class HybridSAC(SAC):
             assert rollout is not None
             self.logger.record("train/planner_loss", planner_loss)
             self.logger.record("train/planner_return_baseline", rollout.return_baseline)
+
+    def _expected_next_value(
+        self,
+        next_features: th.Tensor,
+        next_log_pi_k: th.Tensor,
+        next_parameters: th.Tensor,
+        next_log_pi_p: th.Tensor,
+        ent_coef_discrete: th.Tensor,
+        ent_coef_continuous: th.Tensor,
+        all_primitives: th.Tensor,
+    ) -> th.Tensor:
+        """``Σ_k' π_k(k'|s') [min_i Q'_i(s', k', x_k') − α_k log π_k(k'|s') − α_p log π_p(x_k'|s', k')]``."""
+        batch_size = next_features.shape[0]
+        next_actions = th.cat([all_primitives.expand(batch_size, -1, -1), next_parameters], dim=2)
+        target = self.critic_target
+        next_q = target.from_features_part(target.features_part(next_features), next_actions)
+        soft_q = (
+            next_q.min(dim=0).values - ent_coef_discrete * next_log_pi_k - ent_coef_continuous * next_log_pi_p
+        )
+        next_pi_k = next_log_pi_k.exp() * self.actor.allowed_mask
+        return (next_pi_k * soft_q).sum(1)
 
     def learn(
         self: SelfHybridSAC,

@@ -141,6 +141,7 @@ class HybridCritic(nn.Module):
     :param net_arch: hidden layers of each Q-network
     :param activation_fn: activation function
     :param n_critics: number of Q-networks (clipped double Q: 2)
+    :param layer_norm: a LayerNorm after each hidden linear layer, before the activation (RLPD)
     """
 
     def __init__(
@@ -150,15 +151,21 @@ class HybridCritic(nn.Module):
         net_arch: Sequence[int],
         activation_fn: type[nn.Module] = nn.ReLU,
         n_critics: int = 2,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__()
         if len(net_arch) == 0:
             raise ValueError("HybridCritic needs at least one hidden layer")
         self.features_dim = features_dim
-        self.q_networks = nn.ModuleList(
-            nn.Sequential(*create_mlp(features_dim + action_dim, 1, list(net_arch), activation_fn))
-            for _ in range(n_critics)
-        )
+
+        def q_network() -> nn.Sequential:
+            layers = create_mlp(features_dim + action_dim, 1, list(net_arch), activation_fn)
+            if layer_norm:  # [Linear, act] * n + [Linear] -> [Linear, LayerNorm, act] * n + [Linear]
+                for index, width in reversed(list(enumerate(net_arch))):
+                    layers.insert(2 * index + 1, nn.LayerNorm(width))
+            return nn.Sequential(*layers)
+
+        self.q_networks = nn.ModuleList(q_network() for _ in range(n_critics))
 
     def features_part(self, features: th.Tensor) -> th.Tensor:
         """``(n_critics, B, H)`` first-layer contribution ``W_f f + b`` of the features."""
@@ -186,11 +193,16 @@ class HybridCritic(nn.Module):
             hidden_part = features_part[index] if actions.ndim == 2 else features_part[index].unsqueeze(1)
             hidden = hidden_part + nn.functional.linear(actions, weight.detach() if frozen else weight)
             for layer in q[1:]:
-                if isinstance(layer, nn.Linear):
+                if isinstance(layer, nn.Linear | nn.LayerNorm):
                     weight, bias = (
                         (layer.weight.detach(), layer.bias.detach()) if frozen else (layer.weight, layer.bias)
                     )
-                    hidden = nn.functional.linear(hidden, weight, bias)
+                    if isinstance(layer, nn.Linear):
+                        hidden = nn.functional.linear(hidden, weight, bias)
+                    else:
+                        hidden = nn.functional.layer_norm(
+                            hidden, layer.normalized_shape, weight, bias, layer.eps
+                        )
                 else:
                     hidden = layer(hidden)
             values.append(hidden.squeeze(-1))
@@ -221,6 +233,7 @@ class HybridSACPolicy(BasePolicy):
     :param planner_kwargs: keyword arguments of :class:`WaypointPlanner` (``n_waypoints``,
         ``hidden_dim``, ``initial_std``); used when the space has a :data:`WAYPOINT_KEY` key
     :param planner_learning_rate: learning rate of the planner's optimizer
+    :param critic_layer_norm: LayerNorm in the Q-networks' hidden layers (:class:`HybridCritic`)
     """
 
     action_space: spaces.Box
@@ -242,6 +255,7 @@ class HybridSACPolicy(BasePolicy):
         n_critics: int = 2,
         planner_kwargs: dict[str, Any] | None = None,
         planner_learning_rate: float = 3e-4,
+        critic_layer_norm: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -263,6 +277,7 @@ class HybridSACPolicy(BasePolicy):
         self.n_critics = n_critics
         self.planner_kwargs = dict(planner_kwargs or {})
         self.planner_learning_rate = planner_learning_rate
+        self.critic_layer_norm = critic_layer_norm
         self._build(lr_schedule)
 
     def _build(self, lr_schedule: Schedule) -> None:
@@ -282,6 +297,7 @@ class HybridSACPolicy(BasePolicy):
             self.net_arch,
             self.activation_fn,
             self.n_critics,
+            self.critic_layer_norm,
         )
         self.critic_target = copy.deepcopy(self.critic)
         self.critic_target.requires_grad_(False)
@@ -339,6 +355,7 @@ class HybridSACPolicy(BasePolicy):
                 n_critics=self.n_critics,
                 planner_kwargs=self.planner_kwargs,
                 planner_learning_rate=self.planner_learning_rate,
+                critic_layer_norm=self.critic_layer_norm,
                 lr_schedule=self._dummy_schedule,
                 optimizer_class=self.optimizer_class,
                 optimizer_kwargs=self.optimizer_kwargs,

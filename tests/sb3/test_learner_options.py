@@ -1,0 +1,190 @@
+"""Tests of HybridSAC's learner options: parameter-loss weighting, the exact soft target, critic
+LayerNorm, the temperatures' learning rate, the learning rate after the entropy switch and
+gradient clipping. Each option changes one line of the update; each test checks that line."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.logger import configure
+from torch import nn
+
+from hytl_sb3 import HybridSAC
+from hytl_sb3.presets import PROFILES, make_model
+
+SMALL = {
+    "learning_rate": 1e-3,
+    "batch_size": 32,
+    "learning_starts": 64,
+    "buffer_size": 1_000,
+    "net_arch": (32, 32),
+    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
+    "n_waypoints": 2,
+    "low_level_steps_per_gradient_step": None,
+}
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def warmed_up(make_env: Callable[[], gymnasium.Env], preset: str = "maple", **overrides: Any) -> HybridSAC:
+    """A model whose replay buffer holds its warm-up transitions and that has not trained yet."""
+    model = make_model(preset, make_env(), seed=0, **{**SMALL, **overrides})
+    model.set_logger(configure(None, []))
+    model.learn(SMALL["learning_starts"])
+    assert model._n_updates == 0
+    return model
+
+
+def parameter_head_gradient(model: HybridSAC, primitive: int) -> float:
+    """Norm of the last gradient of the mean/log-std rows of one primitive's parameter block."""
+    actor = model.actor
+    block = 2 * actor.parameter_dim
+    rows = slice(primitive * block, (primitive + 1) * block)
+    grad = actor.parameter_head.weight.grad
+    assert grad is not None
+    return float(grad[rows].norm())
+
+
+def choose_only(model: HybridSAC, primitive: int) -> None:
+    """Make the primitive head pick ``primitive`` with probability 1 - ~e^-60."""
+    with th.no_grad():
+        model.actor.primitive_head.weight.zero_()
+        model.actor.primitive_head.bias.fill_(0.0)
+        model.actor.primitive_head.bias[primitive] = 60.0
+
+
+@pytest.mark.parametrize("weighting", ["policy", "uniform"])
+def test_parameter_loss_weighting_decides_whether_unchosen_primitives_learn_to_aim(
+    make_env, weighting: str
+) -> None:
+    model = warmed_up(make_env, parameter_loss_weighting=weighting)
+    choose_only(model, 0)
+    model.train(gradient_steps=1, batch_size=SMALL["batch_size"])
+    chosen, unchosen = parameter_head_gradient(model, 0), parameter_head_gradient(model, 2)
+    assert chosen > 1e-4
+    if weighting == "policy":  # MAPLE: the gradient of x_k is weighted by π_k ≈ e^-60
+        assert unchosen < 1e-12
+    else:
+        assert unchosen > 1e-4
+
+
+def test_uniform_weighting_keeps_the_primitive_choice_of_the_policy(make_env) -> None:
+    # The primitive head's gradient is the same under both weightings: only the parameters differ.
+    gradients = []
+    for weighting in ("policy", "uniform"):
+        model = warmed_up(make_env, parameter_loss_weighting=weighting)
+        model.train(gradient_steps=1, batch_size=SMALL["batch_size"])
+        gradients.append(model.actor.primitive_head.bias.grad.clone())
+    # Same seed, same batch, same networks: the primitive head sees identical gradients.
+    assert th.allclose(gradients[0], gradients[1], atol=1e-6)
+
+
+def test_exact_target_is_the_expectation_over_next_primitives(make_env) -> None:
+    model = warmed_up(make_env, target_expectation="exact")
+    observations = model.replay_buffer.sample(16).next_observations
+    with th.no_grad():
+        features = model.policy.extract_features(observations, model.policy.features_extractor)
+        log_pi_k, parameters, log_pi_p = model.actor.sample_all(features)
+        alpha_k, alpha_p = th.tensor(0.7), th.tensor(0.3)
+        eye = th.eye(model.num_primitives)
+        exact = model._expected_next_value(features, log_pi_k, parameters, log_pi_p, alpha_k, alpha_p, eye)
+        expected = th.zeros(16)
+        for k in range(model.num_primitives):
+            actions = th.cat([eye[k].expand(16, -1), parameters[:, k]], dim=1)
+            q = model.critic_target(features, actions).min(dim=0).values
+            soft = q - alpha_k * log_pi_k[:, k] - alpha_p * log_pi_p[:, k]
+            expected += log_pi_k[:, k].exp() * soft
+    assert th.allclose(exact, expected, atol=1e-5)
+
+
+def test_exact_target_trains(make_env) -> None:
+    model = warmed_up(make_env, target_expectation="exact")
+    before = [p.clone() for p in model.critic.parameters()]
+    model.train(gradient_steps=3, batch_size=SMALL["batch_size"])
+    assert model._n_updates == 3
+    assert any(not th.equal(a, b) for a, b in zip(before, model.critic.parameters(), strict=True))
+    assert np.isfinite(model.logger.name_to_value["train/critic_loss"])
+
+
+def test_critic_layer_norm_sits_after_each_hidden_layer_and_is_frozen_in_the_actor_loss(make_env) -> None:
+    model = warmed_up(make_env, critic_layer_norm=True)
+    for q_network in model.critic.q_networks:
+        kinds = [type(layer) for layer in q_network]
+        assert kinds == [nn.Linear, nn.LayerNorm, nn.ReLU, nn.Linear, nn.LayerNorm, nn.ReLU, nn.Linear]
+    # The actor loss path (frozen=True) sends no gradient into the critic's LayerNorm weights.
+    features = th.randn(4, model.critic.features_dim)
+    actions = th.zeros(4, 3, model.action_space.shape[0])
+    actions.requires_grad_(True)
+    part = model.critic.features_part(features).detach()
+    model.critic.from_features_part(part, actions, frozen=True).sum().backward()
+    layer_norm = model.critic.q_networks[0][1]
+    assert layer_norm.weight.grad is None
+    assert actions.grad is not None and actions.grad.abs().sum() > 0
+    # The critic loss trains them; a saved-and-rebuilt policy has them too.
+    before = layer_norm.weight.clone()
+    model.train(gradient_steps=2, batch_size=SMALL["batch_size"])
+    assert not th.equal(before, layer_norm.weight)
+    assert model.policy._get_constructor_parameters()["critic_layer_norm"] is True
+
+
+def test_temperatures_have_their_own_learning_rate(make_env) -> None:
+    moved = {}
+    for lr in (None, 1e-2):
+        model = warmed_up(make_env, ent_coef_learning_rate=lr)
+        model.train(gradient_steps=20, batch_size=SMALL["batch_size"])
+        assert model.ent_coef_optimizer.param_groups[0]["lr"] == (lr or SMALL["learning_rate"])
+        assert model.policy.optimizer.param_groups[0]["lr"] == SMALL["learning_rate"]
+        moved[lr] = abs(float(model.log_ent_coef_discrete.detach()))  # from log(1) = 0
+    # Adam moves log α by about its learning rate per step.
+    assert moved[None] <= 20 * SMALL["learning_rate"] * 1.01
+    assert moved[1e-2] > 5 * moved[None]
+
+
+def test_learning_rate_after_switch(make_env) -> None:
+    model = warmed_up(make_env, learning_rate_after_switch=1e-5, entropy_switch_steps=2)
+    model.train(gradient_steps=2, batch_size=SMALL["batch_size"])
+    assert model.policy.optimizer.param_groups[0]["lr"] == SMALL["learning_rate"]
+    model.train(gradient_steps=1, batch_size=SMALL["batch_size"])  # now past the switch
+    assert model.policy.optimizer.param_groups[0]["lr"] == 1e-5
+    assert model.logger.name_to_value["train/learning_rate"] == 1e-5
+    assert model.ent_coef_optimizer.param_groups[0]["lr"] == SMALL["learning_rate"]
+
+
+def test_max_grad_norm_clips_the_networks_gradient(make_env) -> None:
+    model = warmed_up(make_env, max_grad_norm=1e-3)
+    model.train(gradient_steps=1, batch_size=SMALL["batch_size"])
+    grads = [p.grad for p in model.policy.optimizer.param_groups[0]["params"] if p.grad is not None]
+    assert float(th.linalg.vector_norm(th.stack([g.norm() for g in grads]))) <= 1e-3 * 1.001
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("parameter_loss_weighting", "equal", "'policy', 'uniform'"),
+        ("target_expectation", "mean", "'sample', 'exact'"),
+        ("max_grad_norm", 0.0, "must be positive"),
+        ("ent_coef_learning_rate", -1.0, "must be positive"),
+        ("learning_rate_after_switch", 0.0, "must be positive"),
+    ],
+)
+def test_bad_learner_options_are_refused(make_env, option: str, value: Any, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        make_model("maple", make_env(), **{**SMALL, option: value})
+
+
+def test_the_paper_profile_keeps_maples_update() -> None:
+    # MAPLE's method stays the default; the deviations are named in a profile.
+    for option in (
+        "ent_coef_learning_rate",
+        "parameter_loss_weighting",
+        "target_expectation",
+        "critic_layer_norm",
+        "max_grad_norm",
+        "learning_rate_after_switch",
+    ):
+        assert option not in PROFILES["paper"]
