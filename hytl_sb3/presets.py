@@ -101,6 +101,7 @@ class MethodPreset:
         with weight ``π_k``) or ``"uniform"`` (every allowed primitive's parameters equally)
     :param target_expectation: ``"sample"`` (MAPLE: one sampled next primitive in the critic
         target) or ``"exact"`` (the expectation over the next primitives)
+    :param discrete_entropy_backup: ``−α_k log π_k`` in the critic target (MAPLE: ``True``)
     :param critic_layer_norm: LayerNorm in the Q-networks' hidden layers
     :param max_grad_norm: gradient-norm clipping of the networks (``None``: off)
     :param learning_rate_after_switch: the networks' learning rate after the entropy switch
@@ -145,6 +146,7 @@ class MethodPreset:
     ent_coef_learning_rate: float | None = None
     parameter_loss_weighting: Literal["policy", "uniform"] = "policy"
     target_expectation: Literal["sample", "exact"] = "sample"
+    discrete_entropy_backup: bool = True
     critic_layer_norm: bool = False
     max_grad_norm: float | None = None
     learning_rate_after_switch: float | None = None
@@ -312,6 +314,7 @@ def make_model(
         ent_coef_learning_rate=config.ent_coef_learning_rate,
         parameter_loss_weighting=config.parameter_loss_weighting,
         target_expectation=config.target_expectation,
+        discrete_entropy_backup=config.discrete_entropy_backup,
         critic_layer_norm=config.critic_layer_norm,
         max_grad_norm=config.max_grad_norm,
         learning_rate_after_switch=config.learning_rate_after_switch,

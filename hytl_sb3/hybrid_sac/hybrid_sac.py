@@ -111,6 +111,10 @@ class HybridSAC(SAC):
         (MAPLE: one sampled next primitive ``k'``) or ``"exact"`` (the expectation over all ``K``
         next primitives weighted by ``π_k(k'|s')``, each with its sampled parameters: no variance
         from the choice of ``k'`` or from a rare ``k'``'s large ``−α_k log π_k``)
+    :param discrete_entropy_backup: keep ``−α_k log π_k`` in the critic target (MAPLE). ``False``
+        backs up the task reward and the parameters' entropy only: ``α_k`` then shapes the
+        primitive choice without entering ``Q``, whose scale stays the reward's while ``α_k``
+        rises to hold a near-uniform choice against the affordance penalties (15 per call)
     :param critic_layer_norm: a LayerNorm after each hidden layer of the Q-networks (RLPD)
     :param max_grad_norm: clip the norm of the networks' gradient at each step (``None``: off)
     :param learning_rate_after_switch: learning rate of the networks once the entropy targets
@@ -164,6 +168,7 @@ class HybridSAC(SAC):
         ent_coef_learning_rate: float | None = None,
         parameter_loss_weighting: str = "policy",
         target_expectation: str = "sample",
+        discrete_entropy_backup: bool = True,
         critic_layer_norm: bool = False,
         max_grad_norm: float | None = None,
         learning_rate_after_switch: float | None = None,
@@ -240,6 +245,7 @@ class HybridSAC(SAC):
         self.ent_coef_learning_rate = ent_coef_learning_rate
         self.parameter_loss_weighting = parameter_loss_weighting
         self.target_expectation = target_expectation
+        self.discrete_entropy_backup = discrete_entropy_backup
         self.critic_layer_norm = critic_layer_norm
         self.max_grad_norm = max_grad_norm
         self.learning_rate_after_switch = learning_rate_after_switch
@@ -557,6 +563,9 @@ class HybridSAC(SAC):
             next_features = next_features.detach()
             ent_coef_discrete = th.exp(self.log_ent_coef_discrete.detach())
             ent_coef_continuous = th.exp(self.log_ent_coef_continuous.detach())
+            backup_discrete = (
+                ent_coef_discrete if self.discrete_entropy_backup else th.zeros_like(ent_coef_discrete)
+            )
 
             with th.no_grad():
                 next_log_pi_k, next_parameters, next_log_pi_p = self.actor.sample_all(next_features)
@@ -566,7 +575,7 @@ class HybridSAC(SAC):
                         next_log_pi_k,
                         next_parameters,
                         next_log_pi_p,
-                        ent_coef_discrete,
+                        backup_discrete,
                         ent_coef_continuous,
                         all_primitives,
                     )
@@ -579,7 +588,7 @@ class HybridSAC(SAC):
                     next_q = self.critic_target(next_features, next_actions).min(dim=0).values
                     next_q = (
                         next_q
-                        - ent_coef_discrete * next_log_pi_k[rows, next_primitive]
+                        - backup_discrete * next_log_pi_k[rows, next_primitive]
                         - ent_coef_continuous * next_log_pi_p[rows, next_primitive]
                     )
                 target_q = data.rewards.flatten() + (1 - data.dones.flatten()) * discounts * next_q

@@ -184,7 +184,27 @@ def test_the_paper_profile_keeps_maples_update() -> None:
         "parameter_loss_weighting",
         "target_expectation",
         "critic_layer_norm",
+        "discrete_entropy_backup",
         "max_grad_norm",
         "learning_rate_after_switch",
     ):
         assert option not in PROFILES["paper"]
+
+
+@pytest.mark.parametrize("backup", [True, False])
+@pytest.mark.parametrize("expectation", ["sample", "exact"])
+def test_discrete_entropy_backup_decides_whether_alpha_k_enters_the_critic_target(
+    make_env, backup: bool, expectation: str
+) -> None:
+    critic_losses = []
+    for alpha_k in (0.5, 20.0):
+        model = warmed_up(make_env, discrete_entropy_backup=backup, target_expectation=expectation)
+        model.replay_buffer.dones[:] = 0.0  # the fake episodes last one call: bootstrap anyway
+        with th.no_grad():
+            model.log_ent_coef_discrete.fill_(float(np.log(alpha_k)))
+        model.train(gradient_steps=1, batch_size=SMALL["batch_size"])
+        critic_losses.append(model.logger.name_to_value["train/critic_loss"])
+    if backup:
+        assert critic_losses[0] != pytest.approx(critic_losses[1], rel=1e-3)
+    else:  # the first critic loss is computed before any update: α_k is its only difference
+        assert critic_losses[0] == pytest.approx(critic_losses[1], rel=1e-6)
