@@ -19,7 +19,8 @@ schedule. The waypoint presets add the guidance term with the weight of the task
 
 A *profile* is a named set of learning fields applied on top of a preset (:data:`PROFILES`):
 ``"paper"`` changes nothing (MAPLE's scale, for a GPU and days), ``"cpu"`` is the measured
-setting that learns fastest per CPU-minute (``docs/performance.md``). Example::
+setting for a few CPU cores, with the fixes that make learning dependable across seeds, and
+``"cpu-maple"`` MAPLE's own update at that scale (``docs/learning/ablations.md``). Example::
 
     import gymnasium, hytl_envs
     from hytl_sb3.presets import make_model
@@ -172,25 +173,43 @@ PRESETS: dict[str, MethodPreset] = {
 }
 
 
+#: MAPLE's hybrid SAC at the scale of a few CPU cores: a 256 batch at a 10× learning rate, one
+#: gradient step per 4 low-level steps, a 500-call warm-up, and MAPLE's entropy schedule
+#: compressed (0.97 ln K for the first 8000 gradient steps, ~37k low-level steps, then 0.5 ln K).
+_CPU_SCALE: dict[str, Any] = {
+    "batch_size": 256,
+    "learning_rate": 3e-4,
+    "learning_starts": 500,
+    "buffer_size": 300_000,
+    "tau": 5e-3,
+    "low_level_steps_per_gradient_step": 4.0,
+    "entropy_switch_steps": 8_000,
+}
+
 #: Named sets of learning fields applied on top of a preset (before the caller's overrides).
-#: ``"paper"``: MAPLE's scale unchanged. ``"cpu"``: what learned fastest per CPU-minute on a
-#: 2-core machine (measurements in ``docs/performance.md``): a 256 batch at a 10× learning
-#: rate, one gradient step per 4 low-level steps, a 500-call warm-up, and MAPLE's entropy
-#: schedule compressed: the near-uniform primitive choice (0.97 ln K) for the first 8000
-#: gradient steps (~37k low-level steps), in which the critic sees every primitive from the
-#: states that matter (a grasped cube), then 0.5 ln K, which sharpens the deterministic
-#: policy. Switching after 2000 gradient steps instead left Lift's primitive choice stuck on
-#: grasp/atomic/release (0.4 evaluation success at 90k low-level steps, 0.0 at 100k).
+#:
+#: - ``"paper"``: MAPLE's method and scale unchanged (for a GPU and days).
+#: - ``"cpu-maple"``: MAPLE's method at CPU scale (:data:`_CPU_SCALE`). Measured on Lift: the
+#:   primitive choice collapses onto the two primitives without an affordance penalty (release,
+#:   atomic) within the first gradient steps, the discrete temperature climbs at Adam's pace
+#:   (``log α`` by about the learning rate per step) and needs ~25k low-level steps to restore
+#:   it, and whether a seed learns depends on the draw.
+#: - ``"cpu"``: the same scale with the measured fixes (``docs/learning/ablations.md``); these
+#:   deviate from MAPLE: every primitive's parameters trained with the same weight (a primitive
+#:   the policy stopped choosing keeps learning where to aim, so its Q-value can recover), the
+#:   exact expectation over next primitives in the critic target, the temperatures at a 10× learning
+#:   rate (they answer a collapse within a few hundred gradient steps), LayerNorm in the
+#:   critics, and the networks' learning rate cut to 1e-4 once the entropy targets switch.
 PROFILES: dict[str, dict[str, Any]] = {
     "paper": {},
+    "cpu-maple": dict(_CPU_SCALE),
     "cpu": {
-        "batch_size": 256,
-        "learning_rate": 3e-4,
-        "learning_starts": 500,
-        "buffer_size": 300_000,
-        "tau": 5e-3,
-        "low_level_steps_per_gradient_step": 4.0,
-        "entropy_switch_steps": 8_000,
+        **_CPU_SCALE,
+        "parameter_loss_weighting": "uniform",
+        "target_expectation": "exact",
+        "ent_coef_learning_rate": 3e-3,
+        "critic_layer_norm": True,
+        "learning_rate_after_switch": 1e-4,
     },
 }
 

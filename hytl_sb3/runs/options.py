@@ -51,8 +51,9 @@ class RunOptions:
     profile: Literal[tuple(PROFILES)] = field(  # type: ignore[valid-type]
         default="paper",
         metadata={
-            "help": "learning settings on top of the preset: paper (MAPLE's scale, the default) or cpu "
-            "(measured to learn fastest on a few CPU cores; see hytl_sb3.presets.PROFILES)"
+            "help": "learning settings on top of the preset: paper (MAPLE's method and scale, the "
+            "default), cpu (a few CPU cores, with the measured learner fixes) or cpu-maple (MAPLE's "
+            "update at the cpu scale); see hytl_sb3.presets.PROFILES and docs/learning/ablations.md"
         },
     )
     steps: int | None = field(
