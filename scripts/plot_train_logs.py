@@ -1,0 +1,83 @@
+"""Plot logged training values (``train/*``, ``rollout/*``) of run folders against low-level steps.
+
+Reads each run's SB3 CSV logs (``RUN/logs/session_*/progress.csv``, every session of a resumed
+run in order) and draws one panel per key, one line per run. Used for the learner diagnosis in
+``docs/learning/ablations.md``::
+
+    python scripts/plot_train_logs.py ~/hytl-runs/screen/base-s0 ~/hytl-runs/screen/uexl-s1 \\
+        --labels cpu-maple cpu --out docs/learning/lift_temperatures.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+DEFAULT_KEYS = (
+    "train/entropy_discrete",
+    "train/ent_coef_discrete",
+    "train/q_value",
+    "rollout/success_rate",
+)
+STEP_KEY = "time/low_level_steps"
+
+
+def read_log(run_dir: Path, keys: tuple[str, ...]) -> dict[str, tuple[list[float], list[float]]]:
+    """``{key: (low-level steps, values)}`` over every logging session of a run."""
+    sessions = sorted(run_dir.glob("logs/session_*/progress.csv"), key=lambda p: int(p.parent.name[8:]))
+    if not sessions:
+        raise ValueError(f"{run_dir} has no logs/session_*/progress.csv")
+    curves: dict[str, tuple[list[float], list[float]]] = {key: ([], []) for key in keys}
+    for path in sessions:
+        with path.open(newline="") as file:
+            for row in csv.DictReader(file):
+                if not row.get(STEP_KEY):
+                    continue
+                for key in keys:
+                    if row.get(key):
+                        curves[key][0].append(float(row[STEP_KEY]))
+                        curves[key][1].append(float(row[key]))
+    return curves
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders")
+    parser.add_argument("--labels", nargs="+", help="one legend label per run (default: folder names)")
+    parser.add_argument("--keys", nargs="+", default=list(DEFAULT_KEYS), help="logged keys, one panel each")
+    parser.add_argument("--out", type=Path, required=True, help="figure file (.png)")
+    args = parser.parse_args(argv)
+    labels = args.labels or [run.name for run in args.runs]
+    if len(labels) != len(args.runs):
+        parser.error(f"{len(labels)} labels for {len(args.runs)} runs")
+    try:
+        logs = [read_log(run, tuple(args.keys)) for run in args.runs]
+    except (OSError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(args.keys), figsize=(4.2 * len(args.keys), 3.4), squeeze=False)
+    for ax, key in zip(axes[0], args.keys, strict=True):
+        for label, curves in zip(labels, logs, strict=True):
+            steps, values = curves[key]
+            ax.plot([s / 1000 for s in steps], values, label=label, linewidth=1.4)
+        ax.set_title(key)
+        ax.set_xlabel("low-level steps (thousands)")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,50 @@
+"""``scripts/plot_train_logs.py``: logged training values of run folders, every session in order."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import matplotlib.image
+import pytest
+
+SCRIPT = Path(__file__).parents[2] / "scripts" / "plot_train_logs.py"
+
+
+@pytest.fixture(scope="module")
+def plot_train_logs():
+    spec = importlib.util.spec_from_file_location("plot_train_logs", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _session(run: Path, index: int, rows: list[tuple[int, float | str]]) -> None:
+    folder = run / "logs" / f"session_{index}"
+    folder.mkdir(parents=True)
+    lines = ["time/low_level_steps,train/entropy_discrete"] + [f"{step},{value}" for step, value in rows]
+    (folder / "progress.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_sessions_are_read_in_order_and_blank_values_skipped(plot_train_logs, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    _session(run, 10, [(3000, 0.7)])  # a resumed run's later session: numeric, not lexical order
+    _session(run, 2, [(1000, 1.6), (2000, "")])
+    curves = plot_train_logs.read_log(run, ("train/entropy_discrete",))
+    assert curves["train/entropy_discrete"] == ([1000.0, 3000.0], [1.6, 0.7])
+
+
+def test_figure_has_one_panel_per_key(plot_train_logs, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    _session(run, 0, [(1000, 1.6), (2000, 0.9)])
+    out = tmp_path / "figure.png"
+    assert plot_train_logs.main([str(run), "--keys", "train/entropy_discrete", "--out", str(out)]) == 0
+    height, width, _ = matplotlib.image.imread(out).shape
+    assert width > height  # one panel: 4.2 × 3.4 inches
+
+
+def test_a_folder_without_logs_is_one_line_and_status_2(plot_train_logs, tmp_path: Path, capsys) -> None:
+    assert plot_train_logs.main([str(tmp_path), "--out", str(tmp_path / "f.png")]) == 2
+    assert "has no logs/session_*/progress.csv" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        plot_train_logs.main([str(tmp_path), "--labels", "a", "b", "--out", str(tmp_path / "f.png")])
