@@ -243,15 +243,10 @@ def waypoint_shaping_weight(config: MethodPreset, env_id: str | None) -> float:
 
 
 def flatten_env(env: gymnasium.Env, primitives: Sequence[str] | None) -> gymnasium.Env:
-    """Wrap a Tuple-action HyTL env in ``FlattenHybridAction`` (restricted to ``primitives`` if it can)."""
+    """Wrap a Tuple-action HyTL env in ``FlattenHybridAction``, restricted to ``primitives`` if given."""
     from hytl_envs.wrappers import FlattenHybridAction
 
-    if primitives is None:
-        return FlattenHybridAction(env)
-    try:
-        return FlattenHybridAction(env, primitives=tuple(primitives))
-    except TypeError:  # a wrapper without restriction: HybridSAC masks the others
-        return FlattenHybridAction(env)
+    return FlattenHybridAction(env, primitives=None if primitives is None else tuple(primitives))
 
 
 def make_model(

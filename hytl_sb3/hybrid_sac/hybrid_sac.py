@@ -31,6 +31,16 @@ PARAMETER_LOSS_WEIGHTINGS = ("policy", "uniform")
 TARGET_EXPECTATIONS = ("sample", "exact")
 
 
+def _low_level_steps(info: dict[str, Any]) -> int:
+    """The low-level steps one primitive call took, as the env reports them in ``info``."""
+    if "low_level_steps" not in info:
+        raise ValueError(
+            "low_level_steps_per_gradient_step counts info['low_level_steps'], which this env's step "
+            "does not report; pass low_level_steps_per_gradient_step=None for SB3's gradient_steps per call"
+        )
+    return int(info["low_level_steps"])
+
+
 class HybridSAC(SAC):
     """Hybrid soft actor-critic over a flattened parameterised action space (MAPLE, HyTL).
 
@@ -502,7 +512,7 @@ class HybridSAC(SAC):
         infos: list[dict[str, Any]],
     ) -> None:
         if self.low_level_steps_per_gradient_step is not None and self.num_timesteps > self.learning_starts:
-            self._low_level_steps_to_train += sum(int(info.get("low_level_steps", 1)) for info in infos)
+            self._low_level_steps_to_train += sum(map(_low_level_steps, infos))
         rollout = self._waypoint_rollout
         if rollout is None:
             super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)

@@ -208,3 +208,24 @@ def test_discrete_entropy_backup_decides_whether_alpha_k_enters_the_critic_targe
         assert critic_losses[0] != pytest.approx(critic_losses[1], rel=1e-3)
     else:  # the first critic loss is computed before any update: α_k is its only difference
         assert critic_losses[0] == pytest.approx(critic_losses[1], rel=1e-6)
+
+
+class _NoLowLevelSteps(gymnasium.Wrapper):
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        info.pop("low_level_steps")
+        return observation, reward, terminated, truncated, info
+
+
+def test_an_env_without_low_level_steps_is_refused_not_miscounted(make_env) -> None:
+    model = make_model(
+        "maple", _NoLowLevelSteps(make_env()), seed=0, **{**SMALL, "low_level_steps_per_gradient_step": 3.0}
+    )
+    model.set_logger(configure(None, []))
+    with pytest.raises(ValueError, match=r"info\['low_level_steps'\]"):
+        model.learn(SMALL["learning_starts"] + 5)
+    # SB3's per-call ratio does not need the key.
+    model = make_model("maple", _NoLowLevelSteps(make_env()), seed=0, **SMALL)
+    model.set_logger(configure(None, []))
+    model.learn(SMALL["learning_starts"] + 5)
+    assert model._n_updates > 0
