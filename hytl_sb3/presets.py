@@ -198,8 +198,10 @@ _CPU_SCALE: dict[str, Any] = {
 #:   deviate from MAPLE: every primitive's parameters trained with the same weight (a primitive
 #:   the policy stopped choosing keeps learning where to aim, so its Q-value can recover), the
 #:   exact expectation over next primitives in the critic target, the temperatures at a 10× learning
-#:   rate (they answer a collapse within a few hundred gradient steps), LayerNorm in the
-#:   critics, and the networks' learning rate cut to 1e-4 once the entropy targets switch.
+#:   rate (they answer a collapse within a few hundred gradient steps), the discrete temperature
+#:   kept out of the critic target (holding the near-uniform choice takes α_k ≈ 15, whose entropy
+#:   bonus would inflate Q to ~700 and leave it deflating long after the switch), LayerNorm in
+#:   the critics, and the networks' learning rate cut to 1e-4 once the entropy targets switch.
 PROFILES: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu-maple": dict(_CPU_SCALE),
@@ -208,6 +210,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "parameter_loss_weighting": "uniform",
         "target_expectation": "exact",
         "ent_coef_learning_rate": 3e-3,
+        "discrete_entropy_backup": False,
         "critic_layer_norm": True,
         "learning_rate_after_switch": 1e-4,
     },
