@@ -85,6 +85,14 @@ class RunOptions:
         default="auto", metadata={"help": "vector env kind (default auto: subprocesses when n_envs > 1)"}
     )
     env_kwargs: dict = field(default_factory=dict, metadata={"help": "env constructor argument"})
+    demos: int = field(
+        default=0,
+        metadata={
+            "help": "put N episodes of the task's scripted policy into the replay buffer before "
+            "training (prior data, outside the paper's methods; default 0)",
+            "metavar": "N",
+        },
+    )
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -136,6 +144,8 @@ class RunOptions:
             value = getattr(self, name)
             if value is not None and value <= 0:
                 raise RunError(f"--{name.replace('_', '-')} must be positive, got {value}")
+        if self.demos < 0:
+            raise RunError(f"--demos must be 0 or more, got {self.demos}")
         return dataclasses.replace(
             self,
             eval_every=self.eval_every or max(steps // 10, 1),

@@ -33,6 +33,7 @@ from hytl_sb3.runs.callbacks import (
     store_pending_transition,
 )
 from hytl_sb3.runs.checkpoints import load_checkpoint, newest_intact, remove_staging
+from hytl_sb3.runs.demos import add_demonstrations
 from hytl_sb3.runs.envs import make_vec_env
 from hytl_sb3.runs.folder import RunError, RunFolder
 from hytl_sb3.runs.models import read_run, report_skipped
@@ -50,6 +51,18 @@ class Interrupted(SystemExit):
 
 def _now() -> str:
     return datetime.datetime.now().isoformat(timespec="seconds")
+
+
+def _add_demonstrations(model: HybridSAC, options: RunOptions) -> None:
+    try:
+        demos = add_demonstrations(model, str(options.env), options.demos, options.env_kwargs)
+    except ValueError as error:
+        raise RunError(f"--demos: {error}") from error
+    print(
+        f"hytl-train: {demos.transitions} transitions of {demos.episodes} scripted episodes "
+        f"({demos.successes} successful, {demos.low_level_steps} low-level steps) in the replay buffer",
+        flush=True,
+    )
 
 
 def train_run(
@@ -105,6 +118,8 @@ def train_run(
             }
             with _Session(options, preset, threads) as session:
                 session.model = make_model(preset, session.env)
+                if options.demos:
+                    _add_demonstrations(session.model, options)
                 run.create_config(config)
                 session.train(run, config["run_id"], {}, progress, resumed=False)
     except BaseException:
