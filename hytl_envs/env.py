@@ -30,6 +30,7 @@ from gymnasium import spaces
 from hytl_envs import primitives
 from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveCommand, PrimitiveConfig
+from hytl_envs.simulation import snapshot
 from hytl_envs.simulation.arm import RobosuiteArm, controller_config
 from hytl_envs.tasks import TaskSpec
 from hytl_envs.validation import check_settings, real_array
@@ -59,7 +60,7 @@ STATE_BOUND = 10.0
 LowLevelObserver = Callable[[PrimitiveCommand | None, int], None]
 
 
-class HyTLEnv(gymnasium.Env):
+class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     """Base class of the HyTL tasks: a TL-PAMDP over MAPLE's primitives on robosuite 1.5.
 
     A task subclass sets :attr:`task` (its :class:`~hytl_envs.tasks.TaskSpec`: propositions,
@@ -152,6 +153,24 @@ class HyTLEnv(gymnasium.Env):
         render_size: tuple[int, int] = (256, 256),
         fast: bool = True,
     ) -> None:
+        # What a copy or an unpickled env is rebuilt from (Gymnasium's EzPickle), before its state
+        # is written back (__setstate__).
+        gymnasium.utils.EzPickle.__init__(
+            self,
+            ltl,
+            reward_phi=reward_phi,
+            terminate_on_success=terminate_on_success,
+            control_freq=control_freq,
+            horizon=horizon,
+            robot=robot,
+            seed=seed,
+            render_mode=render_mode,
+            max_len=max_len,
+            affordance_penalty=affordance_penalty,
+            render_camera=render_camera,
+            render_size=render_size,
+            fast=fast,
+        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
         try:
@@ -397,6 +416,54 @@ class HyTLEnv(gymnasium.Env):
         if not self._closed:
             self._sim_env.close()
             self._closed = True
+
+    # ------------------------------------------------------------------ copies and pickling
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The constructor arguments (Gymnasium's ``EzPickle``) and everything an episode changed.
+
+        Plain data only, so that ``pickle`` works where robosuite's own objects (whose
+        observables are local functions) cannot be pickled; ``copy.deepcopy`` goes through it
+        too. See :meth:`__setstate__`.
+        """
+        state = gymnasium.utils.EzPickle.__getstate__(self)
+        state["episode"] = {
+            "formula": self.formula,
+            "progressed": self._progressed,
+            "episode_steps": self._episode_steps,
+            "needs_reset": self._needs_reset,
+            "pending_seed": self._pending_seed,
+            "closed": self._closed,
+            "np_random": self._np_random,
+            "np_random_seed": self._np_random_seed,
+            "arm": None if self._closed else self._arm.state(),
+            "simulator": None if self._closed else snapshot.capture(self._sim_env),
+        }
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild the env from its constructor arguments, then write back the episode's state.
+
+        The copy continues bit-identically: the same simulator state (MuJoCo's data and
+        robosuite's controllers, gripper and counters), progressed formula, step counters and
+        random generators (Gymnasium's ``np_random`` and robosuite's ``rng``, which the placement
+        samplers share). :attr:`low_level_observer` is not copied (it is ``None`` in the copy):
+        a video recorder, say, records the env it was attached to. A closed env's copy is closed.
+        """
+        gymnasium.utils.EzPickle.__setstate__(self, state)
+        episode = state["episode"]
+        self.formula = episode["formula"]
+        self._progressed = episode["progressed"]
+        self._episode_steps = episode["episode_steps"]
+        self._needs_reset = episode["needs_reset"]
+        self._pending_seed = episode["pending_seed"]
+        self._np_random = episode["np_random"]
+        self._np_random_seed = episode["np_random_seed"]
+        if episode["closed"]:
+            self.close()
+            return
+        snapshot.restore(self._sim_env, episode["simulator"])
+        self._arm.set_state(episode["arm"])
 
     # ------------------------------------------------------------------ internals
 

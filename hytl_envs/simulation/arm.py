@@ -83,6 +83,17 @@ class RobosuiteArm:
             raise RuntimeError(f"the fast low-level loop is unavailable here: {self._unavailable}")
         self._fast = bool(value)
 
+    def state(self) -> dict[str, Any]:
+        """What changes as the arm steps, besides the simulator: for copies of the env."""
+        compiled = None if self._compiled is None else self._compiled.state()
+        return {"fast": self._fast, "compiled": compiled}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Take the :meth:`state` of an arm on an env built with the same arguments."""
+        self.fast = state["fast"]
+        if self._compiled is not None and state["compiled"] is not None:
+            self._compiled.set_state(state["compiled"])
+
     @property
     def _data(self) -> Any:
         return self._sim_env.sim.data._data

@@ -274,6 +274,20 @@ class FastController:
             self._pending_substeps = 0
             self._synced_timestep = env.timestep
 
+    def state(self) -> dict[str, Any]:
+        """The bookkeeping of observables this controller has not refreshed yet (for copies)."""
+        return {
+            "pending_substeps": self._pending_substeps,
+            "synced_timestep": self._synced_timestep,
+            "warned_inexact": self._warned_inexact,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Take the :meth:`state` of a controller of an env built with the same arguments."""
+        self._pending_substeps = state["pending_substeps"]
+        self._synced_timestep = state["synced_timestep"]
+        self._warned_inexact = state["warned_inexact"]
+
     # -- stepping --------------------------------------------------------------------------
 
     def step(self, action: np.ndarray) -> None:
