@@ -2,7 +2,10 @@
 
 No wrapper and no RL library: ``gymnasium.make_vec`` batches the Dict observation and the
 ``Tuple(Discrete(5), Box(8))`` action; each sub-env resets itself when its episode ends
-(``autoreset_mode`` NEXT_STEP, Gymnasium's default).
+(``autoreset_mode`` NEXT_STEP, Gymnasium's default). The step after an episode's end is that
+sub-env's reset: its ``info`` is the reset's, in which the step counts are 0, so
+``infos["low_level_steps"]`` is there even when every sub-env resets at once. No torch here,
+so no threads to set.
 
     python examples/gymnasium_vector_loop.py --envs 2 --calls 50
 """

@@ -1,8 +1,11 @@
-"""Train sb3-contrib's TQC on a HyTL task through the flattened hybrid action.
+"""Train sb3-contrib's TQC on a HyTL task's flat id.
 
 TQC (truncated quantile critics) is an off-policy algorithm for ``Box`` actions, so it takes
-``FlattenHybridAction``'s ``Box(-1, 1, (13,))`` as it is. The replay buffer keeps the token ids
-in their int16 dtype.
+the flat ids' ``Box(-1, 1, (13,))`` action (``HyTL-Lift-Flat-v0``: the task under
+``FlattenHybridAction``) as it is. The replay buffer keeps the token ids in their int16 dtype.
+
+One torch thread, as ``hytl-train``: the networks are small, and on a shared CPU torch's
+default of one thread per core made TQC 18× slower (0.9 against 16.1 steps/s on 2 busy cores).
 
     python examples/sb3_contrib_tqc.py --steps 1000
 """
@@ -12,14 +15,17 @@ from __future__ import annotations
 import argparse
 
 import gymnasium
+import torch
 from sb3_contrib import TQC
 
 import hytl_envs  # noqa: F401  (registers the ids)
-from hytl_envs.wrappers import FlattenHybridAction
 
 
-def main(steps: int = 1000, env_id: str = "HyTL-Lift-v0", learning_starts: int = 100) -> TQC:
-    env = FlattenHybridAction(gymnasium.make(env_id))
+def main(
+    steps: int = 1000, env_id: str = "HyTL-Lift-Flat-v0", learning_starts: int = 100, threads: int = 1
+) -> TQC:
+    torch.set_num_threads(threads)
+    env = gymnasium.make(env_id)
     model = TQC("MultiInputPolicy", env, learning_starts=learning_starts, batch_size=64, seed=0, verbose=1)
     model.learn(total_timesteps=steps)
     env.close()
@@ -29,6 +35,7 @@ def main(steps: int = 1000, env_id: str = "HyTL-Lift-v0", learning_starts: int =
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1000, help="primitive calls")
-    parser.add_argument("--env", default="HyTL-Lift-v0")
+    parser.add_argument("--env", default="HyTL-Lift-Flat-v0")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1, as hytl-train)")
     arguments = parser.parse_args()
-    main(arguments.steps, arguments.env)
+    main(arguments.steps, arguments.env, threads=arguments.threads)

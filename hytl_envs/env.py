@@ -79,8 +79,14 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     ``r_env``, ``r_aff``, ``r_phi`` (summing to the reward), ``affordance``, ``labels`` (the
     set of true propositions after the call), ``ltl`` (the progressed formula as text),
     ``primitive`` (its name), ``primitive_reached``, ``low_level_steps`` (this call),
-    ``episode_low_level_steps``, ``is_success`` (the formula became true) and ``eef_pos``.
-    The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
+    ``episode_low_level_steps``, ``is_success`` (the formula became true) and ``eef_pos``;
+    :meth:`reset`'s ``info`` has ``labels``, ``ltl``, ``eef_pos``, ``is_success`` (``False``)
+    and both step counts (0), so that a vector env's merged ``info`` always has them. The
+    numeric values are numpy scalars of one dtype each, which array-based readers (torchrl's
+    info reader, Gymnasium's vector envs) need: ``float64`` (``r_env``, ``r_aff``, ``r_phi``,
+    ``affordance``), ``int64`` (the step counts), ``bool_`` (``is_success``,
+    ``primitive_reached``), and ``eef_pos`` a ``float64`` array of 3. Not numeric: ``labels`` (a
+    set of names), ``ltl`` and ``primitive`` (text). The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
 
     The numeric arguments are checked before the robosuite model is built: ``reward_phi``,
     ``affordance_penalty`` and ``control_freq`` must be finite real numbers (``control_freq``
@@ -339,7 +345,9 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         info = {
             "labels": self.labels(),
             "ltl": str(self._progressed),
-            "is_success": False,
+            "low_level_steps": np.int64(0),
+            "episode_low_level_steps": np.int64(0),
+            "is_success": np.bool_(False),
             "eef_pos": self._arm.eef_pos(),
         }
         if self.low_level_observer is not None:
@@ -387,17 +395,17 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         r_aff = -self.affordance_penalty * (1.0 - affordance)
         r_phi = self.reward_phi if success else (-self.reward_phi if violated else 0.0)
         info = {
-            "r_env": r_env,
-            "r_aff": r_aff,
-            "r_phi": r_phi,
-            "affordance": affordance,
+            "r_env": np.float64(r_env),
+            "r_aff": np.float64(r_aff),
+            "r_phi": np.float64(r_phi),
+            "affordance": np.float64(affordance),
             "labels": labels,
             "ltl": str(self._progressed),
             "primitive": command.name,
-            "primitive_reached": result.reached,
-            "low_level_steps": result.low_level_steps,
-            "episode_low_level_steps": self._episode_steps,
-            "is_success": success,
+            "primitive_reached": np.bool_(result.reached),
+            "low_level_steps": np.int64(result.low_level_steps),
+            "episode_low_level_steps": np.int64(self._episode_steps),
+            "is_success": np.bool_(success),
             "eef_pos": self._arm.eef_pos(),
         }
         return self._observation(), r_env + r_aff + r_phi, terminated, truncated, info

@@ -1,24 +1,52 @@
 """Gymnasium registration of the HyTL task ids, read from the task declarations.
 
 Every entry comes from :data:`hytl_envs.tasks.TASKS`; entry points are strings, so registering
-imports no robosuite.
+imports no robosuite. Each task has two ids:
+
+- ``HyTL-<Task>-v0``: the hybrid action ``Tuple(Discrete(5), Box(-1, 1, (8,)))``;
+- ``HyTL-<Task>-Flat-v0``: the same env with the flat ``Box(-1, 1, (13,))`` action of
+  :class:`~hytl_envs.wrappers.FlattenHybridAction`, registered as a Gymnasium
+  ``additional_wrappers`` entry, for tools that take an id and a ``Box`` action (SB3's
+  algorithms and ``check_env``, RL Baselines3 Zoo, torchrl's ``GymEnv``).
 """
 
 from __future__ import annotations
 
 import gymnasium
+from gymnasium.envs.registration import WrapperSpec
 
 from hytl_envs.tasks import TASKS
 
-#: id -> entry point of every task in the suite.
+#: id -> entry point of every task in the suite (the hybrid-action ids).
 ENV_IDS: dict[str, str] = {env_id: task.entry_point for env_id, task in TASKS.items()}
 
 #: Largest shaped task reward ``r_env`` of each task, used to normalise learning curves.
 MAX_TASK_REWARD: dict[str, float] = {env_id: task.max_task_reward for env_id, task in TASKS.items()}
 
+#: The wrapper that makes a flat id of a hybrid one, as Gymnasium records it in ``env.spec``.
+FLAT_ACTION_WRAPPER = WrapperSpec(
+    name="FlattenHybridAction",
+    entry_point="hytl_envs.wrappers:FlattenHybridAction",
+    kwargs={"primitives": None},
+)
+
+
+def flat_id(env_id: str) -> str:
+    """The flat-action id of a task id: ``HyTL-Lift-v0`` → ``HyTL-Lift-Flat-v0``."""
+    name, version = env_id.rsplit("-", 1)
+    return f"{name}-Flat-{version}"
+
+
+#: flat-action id -> the task's hybrid-action id.
+FLAT_ENV_IDS: dict[str, str] = {flat_id(env_id): env_id for env_id in TASKS}
+
 
 def register_envs() -> None:
-    """Register every HyTL id with Gymnasium (idempotent)."""
+    """Register every HyTL id, hybrid and flat, with Gymnasium (idempotent)."""
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point)
+        if flat_id(env_id) not in gymnasium.registry:
+            gymnasium.register(
+                id=flat_id(env_id), entry_point=entry_point, additional_wrappers=(FLAT_ACTION_WRAPPER,)
+            )

@@ -9,7 +9,11 @@ _ACTION_SPACE = """\
 ``Tuple(Discrete(5), Box(-1, 1, (8,), float32))``: the primitive (atomic, reach, grasp,
 push, release) and its padded parameters (see :mod:`hytl_envs.primitives`); parameters
 outside [-1, 1] are clipped, NaN/inf raise ``ValueError``.{note}
-:class:`hytl_envs.wrappers.FlattenHybridAction` gives the ``Box(-1, 1, (13,))`` form."""
+:class:`hytl_envs.wrappers.FlattenHybridAction` gives the ``Box(-1, 1, (13,))`` form, and
+every task is also registered with it as ``HyTL-<Task>-Flat-v0`` (e.g. ``HyTL-Lift-Flat-v0``):
+use that id with tools that take an id and a ``Box`` action (SB3's algorithms, RL Baselines3
+Zoo, torchrl's ``GymEnv``). SB3's ``check_env`` fails on this ``Tuple`` action (a numpy
+``inhomogeneous shape`` error: SB3 supports no ``Tuple`` actions) and passes on the flat id."""
 
 _OBSERVATION_SPACE = """\
 ``Dict(state=Box({state_dim},) float32, ltl=Box(0, V-1, (max_len,), int16))``. ``state``:

@@ -1,0 +1,141 @@
+"""What other RL libraries need of the envs: flat ids, typed info values, quiet imports.
+
+The tests that run RL Baselines3 Zoo and torchrl themselves are marked ``integrations``
+(``tests/integrations/``); these need neither.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gymnasium_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from hytl_envs.registration import ENV_IDS, FLAT_ENV_IDS, flat_id
+from hytl_envs.wrappers import FlattenHybridAction
+
+#: The dtype of every numeric ``info`` value, at reset and at a step.
+INFO_DTYPES = {
+    "r_env": np.float64,
+    "r_aff": np.float64,
+    "r_phi": np.float64,
+    "affordance": np.float64,
+    "low_level_steps": np.int64,
+    "episode_low_level_steps": np.int64,
+    "is_success": np.bool_,
+    "primitive_reached": np.bool_,
+}
+
+
+@pytest.fixture(scope="module", params=sorted(FLAT_ENV_IDS))
+def flat_env(request):
+    env = gymnasium.make(request.param)
+    yield env
+    env.close()
+
+
+def test_every_task_has_a_flat_id() -> None:
+    assert sorted(FLAT_ENV_IDS.values()) == sorted(ENV_IDS)
+    assert (
+        flat_id("HyTL-Lift-v0") == "HyTL-Lift-Flat-v0" and FLAT_ENV_IDS["HyTL-Lift-Flat-v0"] == "HyTL-Lift-v0"
+    )
+    for flat, hybrid in FLAT_ENV_IDS.items():
+        assert gymnasium.spec(flat).entry_point == gymnasium.spec(hybrid).entry_point
+
+
+def test_flat_id_passes_gymnasium_and_sb3_checkers(flat_env) -> None:
+    hybrid = FLAT_ENV_IDS[flat_env.spec.id]
+    assert flat_env.action_space == gymnasium.spaces.Box(-1, 1, (13,), np.float32)
+    assert flat_env.observation_space == gymnasium.spec(hybrid).make().observation_space
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(flat_env, warn=True)
+        # Gymnasium's one warning for any wrapper: "different from the unwrapped version"
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped version")
+        gymnasium_check_env(flat_env, skip_render_check=True)
+
+
+def test_flat_id_is_the_wrapped_task_and_remakes_from_its_spec() -> None:
+    flat = gymnasium.make("HyTL-Lift-Flat-v0", horizon=30)
+    by_hand = FlattenHybridAction(gymnasium.make("HyTL-Lift-v0", horizon=30))
+    again = gymnasium.make(flat.spec)
+    assert again.spec == flat.spec and again.unwrapped.horizon == 30
+    action = flat.unwrapped.encode_action("reach", target=(0.0, 0.1, 0.95))
+    for env in (flat, by_hand, again):
+        env.reset(seed=4)
+    results = [env.step(by_hand.flatten(action)) for env in (flat, by_hand, again)]
+    for obs, reward, *_ in results[1:]:
+        np.testing.assert_array_equal(obs["state"], results[0][0]["state"])
+        assert reward == results[0][1]
+    for env in (flat, by_hand, again):
+        env.close()
+
+
+def test_sb3_checker_fails_on_the_hybrid_id_and_the_docs_point_to_the_flat_one() -> None:
+    env = gymnasium.make("HyTL-Lift-v0")
+    with pytest.raises(ValueError, match="inhomogeneous shape"):
+        sb3_check_env(env, warn=False)
+    env.close()
+    for env_id in ENV_IDS:
+        docstring = gymnasium.spec(env_id).entry_point
+        module, name = docstring.split(":")
+        doc = getattr(__import__(module, fromlist=[name]), name).__doc__
+        assert "HyTL-<Task>-Flat-v0" in doc and "check_env" in doc
+
+
+def test_numeric_info_values_have_one_dtype(flat_env) -> None:
+    _, reset_info = flat_env.reset(seed=0)
+    flat_env.action_space.seed(0)
+    step_infos = [flat_env.step(flat_env.action_space.sample())[4] for _ in range(3)]
+    for info in [reset_info, *step_infos]:
+        for key, dtype in INFO_DTYPES.items():
+            if key in info:
+                assert type(info[key]) is dtype, (key, type(info[key]))
+        assert info["eef_pos"].dtype == np.float64 and info["eef_pos"].shape == (3,)
+        assert isinstance(info["labels"], set) and isinstance(info["ltl"], str)
+    assert reset_info["low_level_steps"] == reset_info["episode_low_level_steps"] == 0
+    assert set(INFO_DTYPES) <= set(step_infos[0])
+    assert isinstance(step_infos[0]["primitive"], str)
+
+
+def test_vector_info_has_low_level_steps_when_every_sub_env_resets() -> None:
+    # one sub-env: every autoreset step is a step at which all sub-envs reset
+    vector_env = gymnasium.make_vec("HyTL-Lift-v0", num_envs=1, vectorization_mode="sync", horizon=3)
+    vector_env.reset(seed=0)
+    release = (np.array([4]), np.zeros((1, 8), np.float32))  # 10 low-level steps: ends the episode
+    _, _, _, truncated, infos = vector_env.step(release)
+    assert truncated[0] and infos["low_level_steps"][0] == 10
+    _, _, _, _, infos = vector_env.step(release)  # the autoreset step
+    assert infos["low_level_steps"][0] == 0 and infos["_low_level_steps"][0]
+    vector_env.close()
+
+
+def run_python(code: str, **env: str) -> subprocess.CompletedProcess:
+    import os
+
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, **env},
+        timeout=300,
+    )
+
+
+QUIET_CHECK = "import gymnasium, hytl_envs; gymnasium.make('HyTL-Lift-v0').close()"
+
+
+def test_importing_and_making_print_nothing_by_default() -> None:
+    result = run_python(QUIET_CHECK, HYTL_VERBOSE="")
+    assert "robosuite" not in result.stderr and result.stdout == ""
+
+
+def test_hytl_verbose_shows_robosuite_messages() -> None:
+    result = run_python(QUIET_CHECK, HYTL_VERBOSE="1")
+    assert "[robosuite WARNING]" in result.stderr and "[robosuite INFO]" in result.stderr

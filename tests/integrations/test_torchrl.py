@@ -1,0 +1,33 @@
+"""torchrl on the flat ids (marked ``integrations``: ``pip install -e ".[torchrl]"``, then
+``pytest -m integrations``)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.integrations
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def load(name: str):
+    spec = importlib.util.spec_from_file_location(f"examples_{name}", EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_gym_env_on_a_flat_id_passes_check_env_specs_and_reads_typed_info() -> None:
+    import torch
+    from torchrl.envs import GymEnv, check_env_specs
+
+    check_env_specs(GymEnv("HyTL-Stack-Flat-v0"), seed=0)  # no info reader
+    summary = load("torchrl_rollout").main(calls=12)  # check_env_specs with the info reader, then a rollout
+    assert 1 <= summary["calls"] <= 12
+    assert summary["low_level_steps"] >= summary["calls"]
+    assert torch.get_num_threads() == 1
