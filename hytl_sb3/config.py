@@ -9,13 +9,13 @@ type fails naming the field and the type it expects.
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 import types
 import typing
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
-import tomllib
 import yaml
 
 ConfigT = TypeVar("ConfigT")
