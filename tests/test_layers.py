@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: hytl_sb3's layers, lowest first (see the README's "Architecture"); a module may import its
 #: own layer and those below.
 SB3_LAYERS = (
-    ("config", "metrics"),
+    ("config", "metrics", "rl_zoo"),
     ("task_representation",),
     ("waypoint_planning",),
     ("hybrid_sac",),
