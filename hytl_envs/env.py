@@ -94,6 +94,11 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     anything else raises ``ValueError`` naming the argument. After :meth:`close`,
     :meth:`reset`, :meth:`step` and :meth:`render` raise ``RuntimeError``.
 
+    ``copy.deepcopy(env)`` and ``pickle`` give an env that continues bit-identically, mid-episode
+    (:meth:`__setstate__`): it is rebuilt from the constructor arguments (Gymnasium's
+    ``EzPickle``), then the simulator state, formula, counters and random generators are written
+    back.
+
     :attr:`low_level_observer`, when set, is called at the end of :meth:`reset` as
     ``observer(None, 0)`` and after every low-level control step of a primitive as
     ``observer(command, episode_low_level_steps)``, ``command`` being the decoded

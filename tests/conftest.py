@@ -94,7 +94,14 @@ class FakeHyTLEnv(HyTLEnv):
         self._state[OBJECT_STATE] = self.np_random.uniform(-0.8, 0.8)
         self.formula = parse("F a" if self.np_random.integers(2) else "F b")
         self._progressed = self.formula
-        return self._observe(), {"labels": set(), "ltl": str(self.formula), "is_success": False}
+        info = {
+            "labels": set(),
+            "ltl": str(self.formula),
+            "low_level_steps": np.int64(0),
+            "episode_low_level_steps": np.int64(0),
+            "is_success": np.bool_(False),
+        }
+        return self._observe(), info
 
     def step(
         self, action: tuple[int, np.ndarray]
@@ -107,13 +114,13 @@ class FakeHyTLEnv(HyTLEnv):
         r_env = 1.0 - abs(float(params[0]) - float(self._state[OBJECT_STATE][0]))
         r_phi = self.reward_phi if success else 0.0
         info = {
-            "r_env": r_env,
-            "r_phi": r_phi,
+            "r_env": np.float64(r_env),
+            "r_phi": np.float64(r_phi),
             "labels": labels,
             "ltl": str(self._progressed),
             "primitive": name,
-            "low_level_steps": LOW_LEVEL_STEPS[name],
-            "is_success": success,
+            "low_level_steps": np.int64(LOW_LEVEL_STEPS[name]),
+            "is_success": np.bool_(success),
         }
         return self._observe(), r_env + r_phi, True, False, info
 
