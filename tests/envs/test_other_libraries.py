@@ -6,6 +6,7 @@ The tests that run RL Baselines3 Zoo and torchrl themselves are marked ``integra
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import warnings
@@ -13,6 +14,7 @@ import warnings
 import gymnasium
 import numpy as np
 import pytest
+from gymnasium.envs.registration import load_env_creator
 from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -49,9 +51,8 @@ def test_every_task_has_a_flat_id() -> None:
 
 
 def test_flat_id_passes_gymnasium_and_sb3_checkers(flat_env) -> None:
-    hybrid = FLAT_ENV_IDS[flat_env.spec.id]
     assert flat_env.action_space == gymnasium.spaces.Box(-1, 1, (13,), np.float32)
-    assert flat_env.observation_space == gymnasium.spec(hybrid).make().observation_space
+    assert flat_env.observation_space == flat_env.unwrapped.observation_space  # the task's own
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         sb3_check_env(flat_env, warn=True)
@@ -81,11 +82,9 @@ def test_sb3_checker_fails_on_the_hybrid_id_and_the_docs_point_to_the_flat_one()
     with pytest.raises(ValueError, match="inhomogeneous shape"):
         sb3_check_env(env, warn=False)
     env.close()
-    for env_id in ENV_IDS:
-        docstring = gymnasium.spec(env_id).entry_point
-        module, name = docstring.split(":")
-        doc = getattr(__import__(module, fromlist=[name]), name).__doc__
-        assert "HyTL-<Task>-Flat-v0" in doc and "check_env" in doc
+    for entry_point in ENV_IDS.values():
+        docstring = load_env_creator(entry_point).__doc__
+        assert "HyTL-<Task>-Flat-v0" in docstring and "check_env" in docstring
 
 
 def test_numeric_info_values_have_one_dtype(flat_env) -> None:
@@ -116,8 +115,6 @@ def test_vector_info_has_low_level_steps_when_every_sub_env_resets() -> None:
 
 
 def run_python(code: str, **env: str) -> subprocess.CompletedProcess:
-    import os
-
     return subprocess.run(
         [sys.executable, "-c", code],
         capture_output=True,
