@@ -30,6 +30,7 @@ from gymnasium import spaces
 from hytl_envs import primitives
 from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveCommand, PrimitiveConfig
+from hytl_envs.simulation import snapshot
 from hytl_envs.simulation.arm import RobosuiteArm, controller_config
 from hytl_envs.tasks import TaskSpec
 from hytl_envs.validation import check_settings, real_array
@@ -59,7 +60,7 @@ STATE_BOUND = 10.0
 LowLevelObserver = Callable[[PrimitiveCommand | None, int], None]
 
 
-class HyTLEnv(gymnasium.Env):
+class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     """Base class of the HyTL tasks: a TL-PAMDP over MAPLE's primitives on robosuite 1.5.
 
     A task subclass sets :attr:`task` (its :class:`~hytl_envs.tasks.TaskSpec`: propositions,
@@ -78,14 +79,25 @@ class HyTLEnv(gymnasium.Env):
     ``r_env``, ``r_aff``, ``r_phi`` (summing to the reward), ``affordance``, ``labels`` (the
     set of true propositions after the call), ``ltl`` (the progressed formula as text),
     ``primitive`` (its name), ``primitive_reached``, ``low_level_steps`` (this call),
-    ``episode_low_level_steps``, ``is_success`` (the formula became true) and ``eef_pos``.
-    The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
+    ``episode_low_level_steps``, ``is_success`` (the formula became true) and ``eef_pos``;
+    :meth:`reset`'s ``info`` has ``labels``, ``ltl``, ``eef_pos``, ``is_success`` (``False``)
+    and both step counts (0), so that a vector env's merged ``info`` always has them. The
+    numeric values are numpy scalars of one dtype each, which array-based readers (torchrl's
+    info reader, Gymnasium's vector envs) need: ``float64`` (``r_env``, ``r_aff``, ``r_phi``,
+    ``affordance``), ``int64`` (the step counts), ``bool_`` (``is_success``,
+    ``primitive_reached``), and ``eef_pos`` a ``float64`` array of 3. Not numeric: ``labels`` (a
+    set of names), ``ltl`` and ``primitive`` (text). The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
 
     The numeric arguments are checked before the robosuite model is built: ``reward_phi``,
     ``affordance_penalty`` and ``control_freq`` must be finite real numbers (``control_freq``
     above 0), ``horizon``, ``max_len`` and the ``render_size`` entries positive integers;
     anything else raises ``ValueError`` naming the argument. After :meth:`close`,
     :meth:`reset`, :meth:`step` and :meth:`render` raise ``RuntimeError``.
+
+    ``copy.deepcopy(env)`` and ``pickle`` give an env that continues bit-identically, mid-episode
+    (:meth:`__setstate__`): it is rebuilt from the constructor arguments (Gymnasium's
+    ``EzPickle``), then the simulator state, formula, counters and random generators are written
+    back.
 
     :attr:`low_level_observer`, when set, is called at the end of :meth:`reset` as
     ``observer(None, 0)`` and after every low-level control step of a primitive as
@@ -152,6 +164,24 @@ class HyTLEnv(gymnasium.Env):
         render_size: tuple[int, int] = (256, 256),
         fast: bool = True,
     ) -> None:
+        # What a copy or an unpickled env is rebuilt from (Gymnasium's EzPickle), before its state
+        # is written back (__setstate__).
+        gymnasium.utils.EzPickle.__init__(
+            self,
+            ltl,
+            reward_phi=reward_phi,
+            terminate_on_success=terminate_on_success,
+            control_freq=control_freq,
+            horizon=horizon,
+            robot=robot,
+            seed=seed,
+            render_mode=render_mode,
+            max_len=max_len,
+            affordance_penalty=affordance_penalty,
+            render_camera=render_camera,
+            render_size=render_size,
+            fast=fast,
+        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
         try:
@@ -320,7 +350,9 @@ class HyTLEnv(gymnasium.Env):
         info = {
             "labels": self.labels(),
             "ltl": str(self._progressed),
-            "is_success": False,
+            "low_level_steps": np.int64(0),
+            "episode_low_level_steps": np.int64(0),
+            "is_success": np.bool_(False),
             "eef_pos": self._arm.eef_pos(),
         }
         if self.low_level_observer is not None:
@@ -368,17 +400,17 @@ class HyTLEnv(gymnasium.Env):
         r_aff = -self.affordance_penalty * (1.0 - affordance)
         r_phi = self.reward_phi if success else (-self.reward_phi if violated else 0.0)
         info = {
-            "r_env": r_env,
-            "r_aff": r_aff,
-            "r_phi": r_phi,
-            "affordance": affordance,
+            "r_env": np.float64(r_env),
+            "r_aff": np.float64(r_aff),
+            "r_phi": np.float64(r_phi),
+            "affordance": np.float64(affordance),
             "labels": labels,
             "ltl": str(self._progressed),
             "primitive": command.name,
-            "primitive_reached": result.reached,
-            "low_level_steps": result.low_level_steps,
-            "episode_low_level_steps": self._episode_steps,
-            "is_success": success,
+            "primitive_reached": np.bool_(result.reached),
+            "low_level_steps": np.int64(result.low_level_steps),
+            "episode_low_level_steps": np.int64(self._episode_steps),
+            "is_success": np.bool_(success),
             "eef_pos": self._arm.eef_pos(),
         }
         return self._observation(), r_env + r_aff + r_phi, terminated, truncated, info
@@ -397,6 +429,54 @@ class HyTLEnv(gymnasium.Env):
         if not self._closed:
             self._sim_env.close()
             self._closed = True
+
+    # ------------------------------------------------------------------ copies and pickling
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The constructor arguments (Gymnasium's ``EzPickle``) and everything an episode changed.
+
+        Plain data only, so that ``pickle`` works where robosuite's own objects (whose
+        observables are local functions) cannot be pickled; ``copy.deepcopy`` goes through it
+        too. See :meth:`__setstate__`.
+        """
+        state = gymnasium.utils.EzPickle.__getstate__(self)
+        state["episode"] = {
+            "formula": self.formula,
+            "progressed": self._progressed,
+            "episode_steps": self._episode_steps,
+            "needs_reset": self._needs_reset,
+            "pending_seed": self._pending_seed,
+            "closed": self._closed,
+            "np_random": self._np_random,
+            "np_random_seed": self._np_random_seed,
+            "arm": None if self._closed else self._arm.state(),
+            "simulator": None if self._closed else snapshot.capture(self._sim_env),
+        }
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild the env from its constructor arguments, then write back the episode's state.
+
+        The copy continues bit-identically: the same simulator state (MuJoCo's data and
+        robosuite's controllers, gripper and counters), progressed formula, step counters and
+        random generators (Gymnasium's ``np_random`` and robosuite's ``rng``, which the placement
+        samplers share). :attr:`low_level_observer` is not copied (it is ``None`` in the copy):
+        a video recorder, say, records the env it was attached to. A closed env's copy is closed.
+        """
+        gymnasium.utils.EzPickle.__setstate__(self, state)
+        episode = state["episode"]
+        self.formula = episode["formula"]
+        self._progressed = episode["progressed"]
+        self._episode_steps = episode["episode_steps"]
+        self._needs_reset = episode["needs_reset"]
+        self._pending_seed = episode["pending_seed"]
+        self._np_random = episode["np_random"]
+        self._np_random_seed = episode["np_random_seed"]
+        if episode["closed"]:
+            self.close()
+            return
+        snapshot.restore(self._sim_env, episode["simulator"])
+        self._arm.set_state(episode["arm"])
 
     # ------------------------------------------------------------------ internals
 
