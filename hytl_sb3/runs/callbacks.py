@@ -242,14 +242,17 @@ class LowLevelProgressBar(BaseCallback):
 
     On a terminal: a tqdm bar with the episodes, the recent training success rate, the latest
     evaluation's success rate and the speed. Elsewhere (a log file, a pipe), where tqdm's
-    carriage-return updates would pile up, a status line every ``log_fraction`` of the budget,
-    at most one per ``min_seconds``. Each evaluation of ``evaluation`` is printed as one line
-    (``Eval low_level_steps=…``, in the spirit of SB3's ``EvalCallback``), with or without the bar.
+    carriage-return updates would pile up, a status line each time the run passes a multiple
+    of ``log_fraction`` of the budget, with the speed since the previous line (the recent rate,
+    not an average since the start, which hides a run that slowed down). Each evaluation of
+    ``evaluation`` is printed as one line (``Eval low_level_steps=…``, in the spirit of SB3's
+    ``EvalCallback``), with or without the bar.
 
     :param counter: the step counter the progress is read from
     :param evaluation: the periodic evaluation whose results are printed
     :param disable: no bar and no status lines (evaluations are still printed)
     :param stream: where the bar and status lines go (default: stderr; evaluations go to stdout)
+    :param log_fraction: the share of the budget between two status lines off a terminal
     """
 
     def __init__(
@@ -259,7 +262,6 @@ class LowLevelProgressBar(BaseCallback):
         disable: bool = False,
         stream: TextIO | None = None,
         log_fraction: float = 0.05,
-        min_seconds: float = 30.0,
     ) -> None:
         super().__init__()
         self.counter = counter
@@ -267,12 +269,12 @@ class LowLevelProgressBar(BaseCallback):
         self.disable = disable
         self.stream = stream if stream is not None else sys.stderr
         self.log_fraction = log_fraction
-        self.min_seconds = min_seconds
         self.bar: tqdm | None = None
         self._reported: dict[str, float] | None = None
         self._postfix_key: tuple[int, int] | None = None
+        self._line_every = 1
         self._next_line_at = 0
-        self._last_line_time = 0.0
+        self._last_line = (0, 0.0)  # (low-level steps, time) of the previous status line
 
     @property
     def interactive(self) -> bool:
@@ -291,7 +293,10 @@ class LowLevelProgressBar(BaseCallback):
                 file=self.stream,
             )
         else:
-            self._next_line_at = self.counter.low_level_steps
+            steps = self.counter.low_level_steps
+            self._line_every = max(round((self.counter.budget or 0) * self.log_fraction), 1)
+            self._next_line_at = (steps // self._line_every + 1) * self._line_every
+            self._last_line = (steps, time.time())
 
     def _status(self) -> dict[str, Any]:
         rate = self.counter.success_rate
@@ -312,6 +317,18 @@ class LowLevelProgressBar(BaseCallback):
         else:
             print(line, file=stream, flush=True)
 
+    def _status_line(self) -> None:
+        """The status line off a terminal, with the speed since the previous one."""
+        steps, now = self.counter.low_level_steps, time.time()
+        last_steps, last_time = self._last_line
+        speed = (steps - last_steps) / max(now - last_time, 1e-9)
+        self._last_line = (steps, now)
+        self._next_line_at = (steps // self._line_every + 1) * self._line_every
+        budget = self.counter.budget
+        done = f"/{budget} ({steps / budget:.0%})" if budget else ""
+        status = ", ".join(f"{key} {value}" for key, value in self._status().items())
+        self._write(f"low-level steps {steps}{done}: {status}, {speed:.0f} steps/s recently")
+
     def _on_step(self) -> bool:
         summary = self.evaluation.last_summary if self.evaluation is not None else None
         if summary is not None and summary is not self._reported:
@@ -330,18 +347,7 @@ class LowLevelProgressBar(BaseCallback):
                 self._postfix_key = postfix_key
                 self.bar.set_postfix(self._status(), refresh=False)
         elif not self.disable and self.counter.low_level_steps >= self._next_line_at:
-            now = time.time()
-            if now - self._last_line_time >= self.min_seconds or self._last_line_time == 0.0:
-                self._last_line_time = now
-                budget = self.counter.budget
-                step = max(int((budget or 0) * self.log_fraction), 1)
-                self._next_line_at = self.counter.low_level_steps + step
-                done = f"/{budget}" if budget else ""
-                status = ", ".join(f"{key} {value}" for key, value in self._status().items())
-                self._write(
-                    f"low-level steps {self.counter.low_level_steps}{done}: {status}, "
-                    f"{self.counter.speed:.0f} steps/s"
-                )
+            self._status_line()
         return True
 
     def _on_training_end(self) -> None:

@@ -44,19 +44,29 @@ def test_quiet_robosuite_keeps_errors() -> None:
         quiet_robosuite(verbose=False)
 
 
-def test_off_a_terminal_the_progress_is_a_line_per_interval() -> None:
+def test_off_a_terminal_the_progress_is_a_line_per_interval_with_the_recent_rate(monkeypatch) -> None:
+    from hytl_sb3.runs import callbacks
+
+    clock = types.SimpleNamespace(now=1000.0)
+    monkeypatch.setattr(callbacks.time, "time", lambda: clock.now)
     counter = types.SimpleNamespace(
-        budget=1000, low_level_steps=0, primitive_calls=0, episodes=0, success_rate=float("nan"), speed=50.0
+        budget=1000, low_level_steps=17, primitive_calls=0, episodes=0, success_rate=float("nan")
     )
     evaluation = types.SimpleNamespace(last_summary=None)
     stream = io.StringIO()
-    bar = LowLevelProgressBar(counter, evaluation, stream=stream, log_fraction=0.25, min_seconds=0.0)  # type: ignore[arg-type]
+    bar = LowLevelProgressBar(counter, evaluation, stream=stream, log_fraction=0.05)  # type: ignore[arg-type]
     bar._on_training_start()
-    for steps in range(0, 1001, 10):
+    for steps in range(24, 1001, 7):  # 7 steps a call, each second; 10x slower after half-way
+        clock.now += 1.0 if steps < 500 else 10.0
         counter.low_level_steps = steps
         bar._on_step()
     lines = stream.getvalue().splitlines()
-    assert len(lines) == 5 and lines[0].startswith("low-level steps 0/1000: episodes 0, success n/a")
+    # one line per 5 % (the last multiple, 1000, is not reached by 17 + 7k), none skipped
+    assert len(lines) == 19, lines
+    reached = [int(line.split()[2].split("/")[0]) for line in lines]
+    assert [value // 50 for value in reached] == list(range(1, 20))
+    assert lines[0].startswith("low-level steps 52/1000 (5%): episodes 0, success n/a")
+    assert lines[0].endswith(", 7 steps/s recently") and lines[-1].endswith(", 1 steps/s recently")
     assert bar.bar is None and "\r" not in stream.getvalue()
 
 
