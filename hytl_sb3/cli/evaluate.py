@@ -44,7 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="folder for eval.json and the picture"
     )
-    parser.add_argument("--checkpoint", help="a checkpoint's step count or folder (default: the final model)")
+    parser.add_argument(
+        "--checkpoint",
+        help="a checkpoint's name (step_000012003), step count or folder (default: the final model)",
+    )
     parser.add_argument(
         "--seed", type=int, default=None, help=f"first seed (default {FRESH_SEED_OFFSET} + run seed)"
     )
@@ -84,12 +87,15 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
             raise UsageError(f"--video {args.video}: {error}") from error
         prepare_offscreen_rendering()  # before robosuite is imported
     from hytl_sb3.analysis.plots import plot_action_sketches
+    from hytl_sb3.runs.checkpoints import checkpoint_for
     from hytl_sb3.runs.envs import make_vec_env
     from hytl_sb3.runs.evaluation import evaluate
     from hytl_sb3.runs.models import load_run_model, read_run
 
     run_folder = RunFolder(args.run_dir)
     _, options, preset, run_id = read_run(run_folder)
+    if args.checkpoint is not None:  # a wrong name fails before robosuite starts
+        checkpoint_for(run_folder, args.checkpoint, options.checkpoint_every)
     env_kwargs = dict(options.env_kwargs)
     if args.video is not None:
         env_kwargs["render_mode"] = "rgb_array"
@@ -97,7 +103,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     recorder = None
     try:
         model, checkpoint = load_run_model(
-            run_folder, env, args.checkpoint, tool="hytl-eval", recorded=(preset, run_id)
+            run_folder, env, args.checkpoint, tool="hytl-eval", recorded=(options, preset, run_id)
         )
         path = checkpoint.path
         seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + options.seed

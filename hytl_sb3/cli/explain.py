@@ -2,6 +2,7 @@
 
     hytl-explain runs/cleanup-hytl --out attcat.png
     hytl-explain runs/cleanup-hytl --out attcat.png --early-checkpoint 3000
+    hytl-explain runs/cleanup-hytl --out attcat.png --early-checkpoint step_000003012
 
 The explained decision is the primitive the policy chooses in the first state of an episode
 (``--seed``); the target scalar is that primitive's logit. Scores are per encoder layer and
@@ -45,9 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("run_dir", type=Path, metavar="RUN_DIR")
     parser.add_argument("--out", type=Path, required=True, metavar="FILE.png")
-    parser.add_argument("--checkpoint", help="model to explain (default: the final model)")
     parser.add_argument(
-        "--early-checkpoint", help="an early checkpoint (step count or folder) drawn beside it"
+        "--checkpoint",
+        help="model to explain: a checkpoint's name (step_000045003), step count or folder "
+        "(default: the final model)",
+    )
+    parser.add_argument(
+        "--early-checkpoint",
+        help="an early checkpoint drawn beside it, named the same way; a round step count such as "
+        "10000 names the checkpoint written once the run reached it",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the explained episode's first state")
     add_verbose(parser)
@@ -57,6 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
 def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run ``hytl-explain``; returns the scores it prints and draws."""
     from hytl_sb3.analysis.plots import plot_attcat_heatmaps
+    from hytl_sb3.runs.checkpoints import checkpoint_for
     from hytl_sb3.runs.envs import make_vec_env
     from hytl_sb3.runs.models import load_run_model, read_run
 
@@ -74,6 +82,8 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     models = {"final": args.checkpoint}
     if args.early_checkpoint is not None:
         models = {"early": args.early_checkpoint, **models}
+    for checkpoint in filter(None, models.values()):  # a wrong name fails before robosuite starts
+        checkpoint_for(run_folder, checkpoint, options.checkpoint_every)
     env = make_vec_env(options.env, preset, 1, None, options.env_kwargs, "dummy")
     results: dict[str, Any] = {}
     try:
@@ -81,7 +91,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         observation = {key: value[0] for key, value in env.reset().items()}
         for label, checkpoint in models.items():
             model, chosen = load_run_model(
-                run_folder, env, checkpoint, tool="hytl-explain", recorded=(preset, run_id)
+                run_folder, env, checkpoint, tool="hytl-explain", recorded=(options, preset, run_id)
             )
             scores, tokens, primitive = explain_model(model, observation)
             results[label] = {

@@ -269,13 +269,18 @@ def _rotate(run: RunFolder, keep: int, run_id: str | None, newest: Checkpoint) -
 
     Only the checkpoints up to the ``keep``-th intact one are checked (``newest``, just written,
     counts as intact); older ones are deleted unless their state marks them a milestone, so a
-    save hashes at most ``keep - 1`` older checkpoints whatever the number of milestones.
+    save hashes at most ``keep - 1`` older checkpoints whatever the number of milestones. An older
+    milestone loses its replay buffer (:func:`_drop_replay_buffer`): it serves ``hytl-eval`` and
+    ``hytl-explain``, which read only the weights, and a run resumes from its newest checkpoints.
     """
     intact = 0
     for checkpoint in reversed(run.checkpoints()):
         if intact >= keep:
-            if not _is_milestone(checkpoint):
+            state = _milestone_state(checkpoint)
+            if state is None:
                 shutil.rmtree(checkpoint.path, ignore_errors=True)
+            elif checkpoint.replay_buffer.exists():
+                _drop_replay_buffer(checkpoint, state)
             continue
         if checkpoint != newest:
             try:
@@ -285,11 +290,32 @@ def _rotate(run: RunFolder, keep: int, run_id: str | None, newest: Checkpoint) -
         intact += 1
 
 
-def _is_milestone(checkpoint: Checkpoint) -> bool:
+def _milestone_state(checkpoint: Checkpoint) -> dict[str, Any] | None:
+    """The state of a checkpoint that is a milestone (``None``: not one, or unreadable)."""
     try:
-        return read_json_table(checkpoint.state, CheckpointError).get("milestone") is True
+        state = read_json_table(checkpoint.state, CheckpointError)
     except (CheckpointError, OSError):
-        return False
+        return None
+    return state if state.get("milestone") is True else None
+
+
+def _drop_replay_buffer(checkpoint: Checkpoint, state: dict[str, Any]) -> None:
+    """Delete a milestone's replay buffer; its ``state.json`` then lists only the weights.
+
+    The new state is written before the buffer goes, so the checkpoint is intact at every moment
+    (a buffer left by a kill is a file no checksum lists, deleted at the next rotation).
+    """
+    if state.get("checksum") != _content_checksum(state):
+        return  # damaged: a new checksum would make it pass for intact
+    files = state.get("files")
+    if isinstance(files, dict) and checkpoint.replay_buffer.name in files:
+        reduced = {key: value for key, value in state.items() if key != "checksum"}
+        reduced["files"] = {
+            name: digest for name, digest in files.items() if name != checkpoint.replay_buffer.name
+        }
+        reduced["checksum"] = _content_checksum(reduced)
+        write_json_atomic(checkpoint.state, reduced)
+    checkpoint.replay_buffer.unlink(missing_ok=True)
 
 
 def validate_checkpoint(folder: str | Path, run_id: str | None = None) -> dict[str, Any]:
@@ -444,15 +470,33 @@ def remove_staging(run: RunFolder) -> list[Path]:
     return leftovers
 
 
-def checkpoint_for(run: RunFolder, checkpoint: str) -> Checkpoint:
-    """The checkpoint a user names: a step count or a checkpoint folder.
+def checkpoint_for(run: RunFolder, checkpoint: str, interval: int | None = None) -> Checkpoint:
+    """The checkpoint a user names: a checkpoint's name, a step count or a checkpoint folder.
 
-    :raises RunError: naming the run's checkpoints when it is not there
+    ``step_000045003`` (a name the run's ``checkpoints/`` lists) and ``45003`` name the same
+    checkpoint. A step count that no checkpoint is named after, such as ``10000``, names the
+    first checkpoint written once the run had reached it, if that came within ``interval``
+    low-level steps (the run's checkpoint interval): step counts are never round, since a
+    primitive overshoots the interval. Anything else is a path to a checkpoint folder.
+
+    :raises RunError: listing the run's checkpoints when there is no such checkpoint
     """
-    folder = run.checkpoint(int(checkpoint)).path if checkpoint.isdigit() else Path(checkpoint)
-    if not folder.is_dir():
-        available = [found.name for found in run.checkpoints()]
-        raise RunError(
-            f"no checkpoint {checkpoint!r}; checkpoints of this run: {', '.join(available) or 'none'}"
-        )
-    return Checkpoint(folder)
+    name = checkpoint.strip()
+    digits = name.removeprefix(RunFolder.CHECKPOINT_PREFIX)
+    if digits.isdigit():
+        steps = int(digits)
+        chosen = run.checkpoint(steps)
+        if not chosen.path.is_dir() and name.isdigit() and interval is not None:
+            later = [found for found in run.checkpoints() if (found.low_level_steps or -1) >= steps]
+            if later and later[0].low_level_steps < steps + interval:
+                chosen = later[0]
+        folder = chosen.path
+    else:
+        folder = Path(name)
+    if folder.is_dir():
+        return Checkpoint(folder)
+    available = [found.name for found in run.checkpoints()]
+    raise RunError(
+        f"no checkpoint {checkpoint!r} in {run}; its checkpoints: {', '.join(available) or 'none'} "
+        "(give a name, its step count, or a checkpoint folder)"
+    )

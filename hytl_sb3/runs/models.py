@@ -88,22 +88,24 @@ def load_run_model(
     env: VecEnv,
     checkpoint: str | None = None,
     tool: str = "hytl",
-    recorded: tuple[MethodPreset, str] | None = None,
+    recorded: tuple[RunOptions, MethodPreset, str] | None = None,
 ) -> tuple[HybridSAC, Checkpoint]:
     """The run's model with the weights of a checkpoint, for evaluation.
 
-    :param checkpoint: a step count or checkpoint folder (``None``: the newest intact checkpoint,
-        which is the final model once training has finished)
+    :param checkpoint: a checkpoint's name, its step count or its folder
+        (:func:`~hytl_sb3.runs.checkpoints.checkpoint_for`; ``None``: the newest intact
+        checkpoint, which is the final model once training has finished)
     :param tool: the name the skipped checkpoints are reported under
-    :param recorded: the run's preset and run id, when the caller has read them (:func:`read_run`)
+    :param recorded: the run's options, preset and run id, when the caller has read them
+        (:func:`read_run`)
     :raises RunError: for a damaged configuration or no usable checkpoint
     """
-    preset, run_id = recorded if recorded is not None else read_run(run)[2:]
+    options, preset, run_id = recorded if recorded is not None else read_run(run)[1:]
     model = make_model(preset, env)
     if checkpoint is None:
         chosen, state = newest_intact(run, run_id, on_skip=report_skipped(tool))
     else:
-        chosen = checkpoint_for(run, checkpoint)
+        chosen = checkpoint_for(run, checkpoint, interval=options.checkpoint_every)
         state = validate_checkpoint(chosen.path, run_id)
     load_checkpoint(model, chosen, state, replay_buffer=False)
     return model, chosen

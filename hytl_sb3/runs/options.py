@@ -76,7 +76,7 @@ class RunOptions:
         default=None,
         metadata={
             "help": "also keep the first checkpoint after every N low-level steps, as a milestone "
-            "(default: none)",
+            "for hytl-eval and hytl-explain, without its replay buffer (default steps/10)",
             "metavar": "N",
         },
     )
@@ -139,6 +139,7 @@ class RunOptions:
             self,
             eval_every=self.eval_every or max(steps // 10, 1),
             checkpoint_every=self.checkpoint_every or max(steps // 10, 1),
+            keep_every=self.keep_every or max(steps // 10, 1),
         )
 
     def preset(self, overrides: Mapping[str, Any] | None = None) -> MethodPreset:

@@ -127,17 +127,29 @@ def resume_run(
     Checkpoints that fail their checks are passed over, each with its reason on stderr.
     ``config.json`` records the new session only once the checkpoint is loaded.
 
+    A finished run (its newest intact checkpoint at the budget, its final model saved) is not
+    touched: it is reported complete, with the command that extends it (a larger ``--steps``).
+
     :param steps: a new low-level budget (``None``: the recorded one)
     :raises RunError: if the folder holds no run, a damaged configuration, or no intact checkpoint,
-        or another process trains it
+        or another process trains it; a folder that holds no run is left as it was (not created,
+        no lock file)
     :raises Interrupted: when a signal stopped training (a checkpoint was written)
     """
+    if not run.is_run():  # before the lock, which would create the folder and its lock file
+        _read_for_resume(run, steps)
     with run.lock():
-        try:
-            config, options, preset, run_id = read_run(run, steps)
-        except RunError as error:
-            raise RunError(f"cannot resume {error}") from error
+        config, options, preset, run_id = _read_for_resume(run, steps)
         remove_staging(run)
+        try:
+            _, reached = newest_intact(run, run_id)
+        except RunError as error:
+            raise RunError(f"cannot resume {run}: {error}") from error
+        if reached["low_level_steps"] >= options.steps and run.final_model.is_file():
+            # (without its final model, a run stopped between its last checkpoint and the model's
+            # save: the session below writes it, training nothing)
+            _report_complete(run, reached, options.steps)
+            return run
         with _Session(options, preset, threads) as session:
             model = session.model = make_model(preset, session.env)
             try:
@@ -162,6 +174,27 @@ def resume_run(
             run.write_config(config)
             session.train(run, run_id, state, progress, resumed=True)
     return run
+
+
+def _read_for_resume(
+    run: RunFolder, steps: int | None
+) -> tuple[dict[str, Any], RunOptions, MethodPreset, str]:
+    try:
+        return read_run(run, steps)
+    except RunError as error:
+        raise RunError(f"cannot resume: {error}") from error
+
+
+def _report_complete(run: RunFolder, state: dict[str, Any], budget: int) -> None:
+    """Say that a run has trained its budget, and how to train it further."""
+    counters = state.get("counters", {})
+    done = state["low_level_steps"]
+    print(
+        f"hytl-train: {run} is complete: {done} low-level steps trained of a budget of {budget} "
+        f"({counters.get('primitive_calls', '?')} primitive calls, {counters.get('episodes', '?')} "
+        f"episodes); nothing to do. To train it further, give a larger budget: "
+        f"hytl-train --resume {run} --steps {max(2 * budget, done + 1)}"
+    )
 
 
 def _clear(run: RunFolder) -> None:

@@ -19,7 +19,7 @@ from hytl_sb3.cli.train import main as train_main
 from hytl_sb3.cli.train import train
 from hytl_sb3.hybrid_sac import HybridSAC
 from hytl_sb3.runs import RunFolder
-from hytl_sb3.runs.checkpoints import read_state
+from hytl_sb3.runs.checkpoints import checkpoint_for, read_state
 
 LIFT = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--seed", "0"]
 
@@ -47,11 +47,49 @@ def test_every_checkpoint_holds_every_transition_and_milestones_stay(finished: P
     names = [checkpoint.name for checkpoint in run.checkpoints()]
     steps = [int(name.split("_")[1]) for name in names]
     assert any(200 <= step < 260 for step in steps) and steps[-1] >= 400  # a milestone, the final one
-    for checkpoint in run.checkpoints():
+    resumable = run.checkpoints()[-2:]  # the newest --keep-checkpoints; the milestone has weights only
+    assert all(not checkpoint.replay_buffer.exists() for checkpoint in run.checkpoints()[:-2])
+    for checkpoint in resumable:
         counters = read_state(checkpoint)["counters"]
         with np.load(checkpoint.replay_buffer, allow_pickle=False) as buffer:
             assert len(buffer["rewards"]) == counters["primitive_calls"], checkpoint.name
     assert json.loads(run.config_file.read_text())["run_id"]
+
+
+def test_resuming_a_missing_folder_is_one_line_and_creates_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / "does-not-exist"
+    err = _error(capsys, "--resume", str(missing))
+    assert err.startswith(f"error: cannot resume: '{missing}' is not a run folder of hytl-train")
+    assert not missing.exists()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _error(capsys, "--resume", str(empty))
+    assert list(empty.iterdir()) == []  # no lock file left behind
+
+
+def test_resuming_a_finished_run_says_it_is_complete_and_how_to_extend_it(
+    finished: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def files() -> dict[Path, int]:  # all but the lock, which names the last holder
+        return {p: p.stat().st_mtime_ns for p in finished.rglob("*") if p.is_file() and p.name != ".lock"}
+
+    before = files()
+    train(["--resume", str(finished)])
+    out = capsys.readouterr().out
+    assert f"hytl-train: {finished} is complete: " in out and "budget of 400" in out
+    assert f"hytl-train --resume {finished} --steps 800" in out
+    assert files() == before  # no new session, checkpoint or configuration
+
+
+def test_by_default_a_milestone_is_kept_at_every_tenth_of_the_budget(tmp_path: Path, tiny: list[str]) -> None:
+    out = tmp_path / "defaults"
+    train([*LIFT, "--steps", "300", "--out", str(out), *tiny])
+    steps = [checkpoint.low_level_steps for checkpoint in RunFolder(out).checkpoints()]
+    assert len(steps) == 10 and all(30 * k <= step < 30 * k + 30 for k, step in enumerate(steps, 1))
+    # hytl-explain --early-checkpoint 150 on this run: the checkpoint written once it reached 150
+    assert checkpoint_for(RunFolder(out), "150", interval=30).low_level_steps == steps[4]
 
 
 def test_a_second_writer_exits_at_once_naming_the_holder(

@@ -17,6 +17,7 @@ from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.checkpoints import (
     CheckpointError,
     _content_checksum,
+    checkpoint_for,
     latest_checkpoint,
     load_checkpoint,
     newest_intact,
@@ -209,6 +210,45 @@ def test_rotation_keeps_the_newest_intact_ones_and_milestones(model: SAC, tmp_pa
     ]
     _save(model, tmp_path, 5, keep=2)
     assert [c.name for c in run.checkpoints()] == ["step_000000001", "step_000000004", "step_000000005"]
+
+
+def test_an_older_milestone_keeps_its_weights_without_its_buffer(model: SAC, tmp_path: Path) -> None:
+    run = RunFolder(tmp_path)
+    _save(model, tmp_path, 1, keep=1, milestone=True)
+    assert run.checkpoint(1).replay_buffer.is_file()  # the newest: a run resumes from it
+    _save(model, tmp_path, 2, keep=1)
+    milestone = run.checkpoint(1)
+    assert not milestone.replay_buffer.exists() and milestone.weights.is_file()
+    state = validate_checkpoint(milestone.path, RUN_ID)  # still intact: its state lists the weights only
+    assert set(state["files"]) == {"weights.pth"} and state["milestone"] is True
+    fresh = _sac(seed=5)
+    load_checkpoint(fresh, milestone, state, replay_buffer=False)  # what hytl-eval and hytl-explain do
+    assert fresh.num_timesteps == model.num_timesteps
+    with pytest.raises(CheckpointError, match="has no replay buffer"):
+        load_checkpoint(fresh, milestone, state)  # resuming from it is refused, and said
+    _rewrite_state(run.checkpoint(2), milestone=True)
+    _flip_byte(run.checkpoint(2).state)  # a damaged milestone keeps its buffer and its bad checksum
+    _save(model, tmp_path, 3, keep=1)
+    assert run.checkpoint(2).replay_buffer.is_file()
+    with pytest.raises(CheckpointError, match="checksum|corrupt"):
+        validate_checkpoint(run.checkpoint(2).path, RUN_ID)
+
+
+def test_a_checkpoint_is_named_by_its_name_its_step_count_or_a_round_step_count(
+    model: SAC, tmp_path: Path
+) -> None:
+    run = RunFolder(tmp_path)
+    for steps in (5003, 10012, 15001):
+        _save(model, tmp_path, steps, keep=5)
+    for name in ("step_000010012", "10012", " step_000010012", str(run.checkpoint(10012).path)):
+        assert checkpoint_for(run, name, interval=5000).name == "step_000010012", name
+    # a round count names the checkpoint written once the run reached it, within one interval
+    assert checkpoint_for(run, "10000", interval=5000).name == "step_000010012"
+    assert checkpoint_for(run, "5000", interval=5000).name == "step_000005003"
+    for missing in ("20000", "step_000010000", "7", "latest"):
+        with pytest.raises(RunError) as error:
+            checkpoint_for(run, missing, interval=5000 if missing != "7" else 10)
+        assert "step_000005003, step_000010012, step_000015001" in str(error.value)
 
 
 def test_a_missing_or_escaping_pointer_falls_back_to_a_scan(model: SAC, tmp_path: Path) -> None:
