@@ -230,7 +230,7 @@ def test_an_older_milestone_keeps_its_weights_without_its_buffer(model: SAC, tmp
     _flip_byte(run.checkpoint(2).state)  # a damaged milestone keeps its buffer and its bad checksum
     _save(model, tmp_path, 3, keep=1)
     assert run.checkpoint(2).replay_buffer.is_file()
-    with pytest.raises(CheckpointError, match="checksum|corrupt"):
+    with pytest.raises(CheckpointError, match=r"checksum|corrupt"):
         validate_checkpoint(run.checkpoint(2).path, RUN_ID)
 
 
