@@ -95,18 +95,18 @@ def steps_to_fraction_of_final(
     """The first evaluation step at which the smoothed curve reaches ``fraction`` of its final value.
 
     The curve is smoothed by :func:`smooth`; its final value is the last smoothed point. The
-    answer is one of ``steps`` (the step of an evaluation, never an interpolated one). A value
-    of ``fraction · final`` is reached where the curve is at least that (for a negative final
-    value, at least ``final / fraction``).
+    answer is one of ``steps`` (the step of an evaluation, never an interpolated one): the first
+    at which the curve is at least ``fraction · final``. A fraction of a final value that is
+    zero or negative is no milestone (a curve at 0 reaches 90 % of 0 at once), so such a curve
+    has none.
 
     :return: the step, or ``None`` for an empty curve, one that never rises (its smoothed final
-        value is not above its first) or one that never reaches the threshold
+        value is not above its first), one whose final value is not positive, or one that never
+        reaches the threshold
     """
     steps = np.asarray(steps)
     smoothed = smooth(values, window)
-    if smoothed.size == 0 or not smoothed[-1] > smoothed[0]:
+    if smoothed.size == 0 or not smoothed[-1] > smoothed[0] or not smoothed[-1] > 0:
         return None
-    final = smoothed[-1]
-    threshold = fraction * final if final >= 0 else final / fraction
-    reached = np.nonzero(smoothed >= threshold)[0]
+    reached = np.nonzero(smoothed >= fraction * smoothed[-1])[0]
     return int(steps[reached[0]]) if reached.size else None

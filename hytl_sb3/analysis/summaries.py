@@ -8,7 +8,7 @@ A summary row gives, per task and method, the final value of the curve and the f
 rate (mean ± std over seeds, the last evaluation of each run) and the low-level step of the
 first evaluation at which the smoothed mean curve reaches 90 % of its final value
 (:func:`hytl_sb3.metrics.steps_to_fraction_of_final`; ``None``, a blank cell, for a curve that
-never rises).
+never rises or ends at or below 0, and for a task no evaluation solved).
 """
 
 from __future__ import annotations
@@ -107,7 +107,8 @@ def summarise(
     Fields: ``task``, ``method``, ``runs``, ``y`` (the curves' metric), ``final_mean`` and
     ``final_std`` (the last evaluation of each run, over seeds), ``success_mean`` and
     ``success_std`` (likewise, of ``successes``; ``nan`` without them) and ``steps_to_90pct``
-    (an evaluation's low-level step, or ``None`` where the smoothed mean never rises).
+    (an evaluation's low-level step; ``None`` where the smoothed mean never rises, ends at or
+    below 0, or where ``successes`` are given and no evaluation of any seed succeeded).
     """
     rows = []
     for task in sorted(curves):
@@ -115,6 +116,9 @@ def summarise(
             seeds = [curve for curve in curves[task][method] if len(curve[0])]
             steps, mean = mean_on_evaluation_steps(seeds) if seeds else (np.zeros(0), np.zeros(0))
             success_seeds = (successes or {}).get(task, {}).get(method, [])
+            # A task no evaluation of any seed solved has no milestone: its reward rose by the
+            # shaping terms alone (as the success panel shows, flat at 0).
+            solved = not success_seeds or any(np.any(values > 0) for _, values in success_seeds)
             rows.append(
                 {
                     "task": task,
@@ -123,7 +127,9 @@ def summarise(
                     "y": y,
                     **_final("final", seeds),
                     **_final("success", success_seeds),
-                    "steps_to_90pct": steps_to_fraction_of_final(steps, mean, 0.9, window),
+                    "steps_to_90pct": steps_to_fraction_of_final(steps, mean, 0.9, window)
+                    if solved
+                    else None,
                 }
             )
     return rows

@@ -16,7 +16,9 @@ seeds, each run's last evaluation) and the low-level steps to 90 % of the final 
 step of the first evaluation at which the smoothed mean curve (a ``--smoothing``-evaluation
 moving average, the seeds interpolated onto the evaluation steps of the seed that ends first)
 reaches 90 % of its final value. It is blank in the CSV file and ``–`` in the Markdown table
-where the curve never rises (its smoothed final value is not above its first).
+where there is no such milestone: the curve never rises (its smoothed final value is not above
+its first) or ends at or below 0 (a fraction of it is no milestone), or no evaluation of any
+seed succeeded (the reward then rose by its shaping terms alone; the success panel is flat at 0).
 """
 
 from __future__ import annotations

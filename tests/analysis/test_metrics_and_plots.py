@@ -65,9 +65,24 @@ def test_steps_to_ninety_percent_is_an_evaluation_step() -> None:
     assert steps_to_fraction_of_final(np.array([]), np.array([])) is None
 
 
-@pytest.mark.parametrize("values", [[0.5, 0.5, 0.5], [0.9, 0.4, 0.1], [-1.0, -2.0, -3.0]])
-def test_steps_to_ninety_percent_of_a_curve_that_never_rises(values: list[float]) -> None:
+@pytest.mark.parametrize(
+    "values",
+    [[0.5, 0.5, 0.5], [0.9, 0.4, 0.1], [-1.0, -2.0, -3.0], [-0.3, -0.1, 0.0], [-0.9, -0.5, -0.2]],
+)
+def test_steps_to_ninety_percent_of_a_curve_that_never_rises_above_zero(values: list[float]) -> None:
+    # falling, flat, or rising to a final value at or below 0: 90 % of it is no milestone
     assert steps_to_fraction_of_final(np.array([100, 200, 300]), np.array(values), window=1) is None
+
+
+def test_steps_to_ninety_percent_is_blank_where_no_evaluation_succeeded() -> None:
+    steps = np.arange(1, 11) * 5000
+    rising = np.linspace(0.02, 0.2, 10)  # the shaped reward rises, the task is never solved
+    never = [(steps, np.zeros(10))]
+    once = [(steps, np.array([0, 0, 0, 0, 0, 0.1, 0, 0, 0, 0]))]
+    rows = summarise({"Lift": {"hytl": [(steps, rising)], "maple": [(steps, rising)]}}, 1,
+                     {"Lift": {"hytl": never, "maple": once}})  # fmt: skip
+    assert rows[0]["method"] == "hytl" and rows[0]["steps_to_90pct"] is None
+    assert rows[1]["steps_to_90pct"] == 45000  # 0.9 · 0.2 = 0.18, the ninth evaluation
 
 
 def _episode(primitives: list[str], success_at: int | None) -> Episode:
