@@ -8,8 +8,13 @@ Grammar (tightest binding first: unary, ``U``, ``&``, ``|``; ``U`` is right-asso
     unary  := ('!' | 'X' | 'F' | 'G') unary | atom
     atom   := 'true' | 'false' | proposition | '(' or ')'
 
-Propositions match ``[a-z][a-z0-9_]*``. Every error is a ``ValueError`` that names the
-position (a 0-based character offset) and the token at fault.
+Propositions match ``[a-z][a-z0-9_]*``. Every error is a ``ValueError`` that names one
+position (a 0-based character offset) and the token at fault, then shows the formula with a
+caret under that position::
+
+    ValueError: the '(' at position 1 is never closed: expected ')' before the end of the formula
+      F(cube_grasped & F cube_lifted
+       ^
 """
 
 from __future__ import annotations
@@ -45,6 +50,21 @@ _OPERATOR_WORDS = frozenset({"X", "F", "G", "U"})
 #: parse_and, parse_operands, parse_until, parse_unary) and the most the parser may nest.
 _PARENTHESIS_FRAMES = 7
 _MAX_PARSER_FRAMES = 8 * MAX_DEPTH
+#: The most characters of a formula an error shows (a window around the position beyond it).
+_SHOWN_WIDTH = 80
+
+
+def located_error(message: str, text: str, position: int) -> ValueError:
+    """``message``, then the formula ``text`` with a caret under ``position`` (a window of it
+    around the position, when it is long)."""
+    shown = "".join(" " if char in _SPACE else char for char in text)  # one column per character
+    start = 0
+    if len(shown) > _SHOWN_WIDTH:
+        start = min(max(position - _SHOWN_WIDTH // 2, 0), len(shown) - _SHOWN_WIDTH)
+        end = start + _SHOWN_WIDTH
+        shown = ("…" if start else "") + shown[start:end] + ("…" if end < len(text) else "")
+        start -= 1 if start else 0
+    return ValueError(f"{message}\n  {shown}\n  {' ' * (position - start)}^")
 
 
 @dataclass(frozen=True)
@@ -76,9 +96,11 @@ def _tokenize(text: str) -> list[_Token]:
             continue
         match = _WORD.match(text, position)
         if match is None:
-            raise ValueError(
-                f"unexpected character {char!r} at position {position} in {text!r}; "
-                "operators are ! X F G U & | and parentheses"
+            raise located_error(
+                f"unexpected character {char!r} at position {position}; "
+                "operators are ! X F G U & | and parentheses",
+                text,
+                position,
             )
         word = match.group()
         if word in _OPERATOR_WORDS:
@@ -88,14 +110,18 @@ def _tokenize(text: str) -> list[_Token]:
         elif PROPOSITION_PATTERN.fullmatch(word):
             tokens.append(_Token("prop", word, position))
         elif word and set(word) <= _OPERATOR_WORDS:
-            raise ValueError(
-                f"unknown token {word!r} at position {position} in {text!r}: separate operators "
-                f"with spaces (e.g. '{' '.join(word)} ...')"
+            raise located_error(
+                f"unknown token {word!r} at position {position}: separate operators "
+                f"with spaces (e.g. '{' '.join(word)} ...')",
+                text,
+                position,
             )
         else:
-            raise ValueError(
-                f"invalid proposition {word!r} at position {position} in {text!r}: propositions match "
-                "[a-z][a-z0-9_]* (lower case), operators are ! X F G U & |"
+            raise located_error(
+                f"invalid proposition {word!r} at position {position}: propositions match "
+                "[a-z][a-z0-9_]* (lower case), operators are ! X F G U & |",
+                text,
+                position,
             )
         position = match.end()
     tokens.append(_Token("end", "", len(text)))
@@ -120,8 +146,10 @@ class _Parser:
 
     def error(self, expected: str) -> ValueError:
         token = self.current
-        return ValueError(
-            f"expected {expected} at position {token.position}, found {token.describe()} in {self.text!r}"
+        return located_error(
+            f"expected {expected} at position {token.position}, found {token.describe()}",
+            self.text,
+            token.position,
         )
 
     def descend(self, frames: int) -> None:
@@ -136,10 +164,11 @@ class _Parser:
         """
         self.depth += frames
         if self.depth > _MAX_PARSER_FRAMES:
-            raise ValueError(
+            raise located_error(
                 f"formula nests deeper than {MAX_DEPTH} levels (hytl_envs.ltl.MAX_DEPTH): too many "
-                f"nested operators and parentheses at position {self.current.position} "
-                f"in {self.text[:40]!r}..."
+                f"nested operators and parentheses at position {self.current.position}",
+                self.text,
+                self.current.position,
             )
 
     def parse(self) -> Formula:
@@ -198,8 +227,15 @@ class _Parser:
             self.descend(_PARENTHESIS_FRAMES)
             formula = self.parse_or()
             self.depth -= _PARENTHESIS_FRAMES
+            if self.current.kind == "end":
+                raise located_error(
+                    f"the '(' at position {token.position} is never closed: expected ')' before "
+                    "the end of the formula",
+                    self.text,
+                    token.position,
+                )
             if self.current.kind != ")":
-                raise self.error(f"')' to close the '(' at position {token.position}")
+                raise self.error("an operator (& | U) or ')'")
             self.advance()
             return formula
         raise self.error("a proposition, 'true', 'false', a unary operator (! X F G) or '('")

@@ -174,7 +174,8 @@ def test_negation_is_pushed_to_propositions() -> None:
         ("a % b", "unexpected character '%' at position 2"),
         ("", "empty formula"),
         ("   ", "empty formula"),
-        ("(a", "')' to close the '(' at position 0"),
+        ("(a", "the '(' at position 0 is never closed"),
+        ("(a b)", "expected an operator (& | U) or ')' at position 3, found proposition 'b'"),
         ("a)", "position 1, found ')'"),
         ("XF a", "unknown token 'XF' at position 0"),
         ("& a", "position 0, found '&'"),
@@ -183,6 +184,32 @@ def test_negation_is_pushed_to_propositions() -> None:
 def test_malformed_input_names_the_position(text: str, fragment: str) -> None:
     with pytest.raises(ValueError, match=re.escape(fragment)):
         parse(text)
+
+
+@pytest.mark.parametrize(
+    ("text", "position"),
+    [
+        ("F(cube_grasped & F cube_lifted", 1),  # the '(' never closed
+        ("F(a b)", 4),
+        ("a -> b", 2),
+        ("F(a &\tB)", 6),  # a tab shows as one column
+        ("F(a & F(" + "b & " * 40 + "c d))", 170),  # a long formula shows a window around it
+        ("(" * 200 + "a", 74),  # nests too deep
+    ],
+)
+def test_a_parse_error_names_one_position_and_puts_a_caret_under_it(text: str, position: int) -> None:
+    with pytest.raises(ValueError) as error:
+        parse(text)
+    message, shown, caret = str(error.value).split("\n")
+    assert re.findall(r"position (\d+)", message) == [str(position)]
+    assert shown.startswith("  ") and caret.strip() == "^" and caret.startswith("  ")
+    column = len(caret) - 1
+    plain = text.replace("\t", " ")
+    # the caret stands under the character at `position`, with the formula's text before it
+    assert shown[column] == plain[position]
+    assert shown[max(column - 5, 2) : column] == plain[max(position - 5, 0) : position][-(column - 2) :]
+    if len(text) <= 80:
+        assert column - 2 == position and shown[2:] == plain
 
 
 @pytest.mark.parametrize("value", [None, 3, b"F a", ["F", "a"]])
