@@ -6,7 +6,12 @@ imports no robosuite.
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Mapping
+from typing import Any
+
 import gymnasium
+from gymnasium.envs.registration import load_env_creator
 
 from hytl_envs.tasks import TASKS
 
@@ -22,3 +27,39 @@ def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point)
+
+
+def env_kwarg_names(env_id: str) -> tuple[str, ...]:
+    """The keyword arguments ``gymnasium.make(env_id, ...)`` takes for a HyTL id: the env class's
+    constructor arguments, then ``gymnasium.make``'s own.
+
+    Reads the class's signature (importing its module, hence robosuite) without building it.
+
+    :raises ValueError: for an id that is not a HyTL id
+    """
+    if env_id not in ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; valid ids: {', '.join(ENV_IDS)}")
+    parameters = inspect.signature(load_env_creator(ENV_IDS[env_id])).parameters.values()
+    own = [p.name for p in parameters if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    made = [
+        p.name
+        for p in inspect.signature(gymnasium.make).parameters.values()
+        if p.name not in ("id", "kwargs")
+    ]
+    return tuple(own + [name for name in made if name not in own])
+
+
+def check_env_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> None:
+    """Refuse keyword arguments the env of ``env_id`` does not take, before any env is built.
+
+    A misspelt name (``ltll``) otherwise surfaces only once robosuite has been imported and the
+    model built, as Gymnasium's wrapped ``TypeError``.
+
+    :raises ValueError: naming the unknown arguments and listing the valid ones
+    """
+    names = env_kwarg_names(env_id)
+    unknown = [name for name in kwargs if name not in names]
+    if unknown:
+        raise ValueError(
+            f"{env_id} takes no argument {', '.join(map(repr, unknown))}; valid: {', '.join(names)}"
+        )

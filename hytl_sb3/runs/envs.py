@@ -14,6 +14,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import hytl_envs
+from hytl_envs.registration import check_env_kwargs
 from hytl_sb3.presets import MethodPreset, flatten_env
 from hytl_sb3.runs.folder import RunError
 from hytl_sb3.runs.options import VecEnvKind, check_env_id
@@ -85,9 +86,13 @@ def make_vec_env(
 
     :param env_id: a registered HyTL id (anything else is refused before Gymnasium sees it)
     :param vec_env: ``"dummy"``, ``"subproc"`` or ``"auto"`` (subprocesses when ``n_envs > 1``)
-    :raises RunError: for an unknown env id or vector env kind
+    :raises RunError: for an unknown env id, env kwarg name or vector env kind
     """
     check_env_id(env_id)
+    try:
+        check_env_kwargs(env_id, env_kwargs or {})  # by name, before robosuite builds anything
+    except ValueError as error:
+        raise RunError(f"--env-kwarg: {error}") from error
     if vec_env not in VEC_ENV_KINDS:
         raise RunError(f"unknown --vec-env {vec_env!r}; valid: {', '.join(VEC_ENV_KINDS)}")
     use_subprocesses = vec_env == "subproc" or (vec_env == "auto" and n_envs > 1)

@@ -185,9 +185,12 @@ def test_a_failed_set_up_leaves_nothing_and_overwrite_replaces_a_run_without_che
     tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny: list[str]
 ) -> None:
     out = tmp_path / "setup"
-    for kwarg in ("reward_phi=.nan", "not_an_argument=1"):
+    for kwarg, message in (
+        ("reward_phi=.nan", "cannot make HyTL-Lift-v0"),
+        ("not_an_argument=1", "HyTL-Lift-v0 takes no argument 'not_an_argument'; valid: ltl, reward_phi,"),
+    ):
         err = _error(capsys, *LIFT, "--steps", "60", "--out", str(out), "--env-kwarg", kwarg, *tiny)
-        assert "cannot make HyTL-Lift-v0" in err
+        assert message in err
         assert not out.exists()
     train([*LIFT, "--steps", "60", "--out", str(out), "--env-kwarg", "reward_phi=1e3", *tiny])
     assert json.loads((out / "config.json").read_text())["env_kwargs"] == {"reward_phi": 1000.0}

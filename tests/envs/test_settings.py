@@ -106,3 +106,18 @@ def test_a_formula_at_the_depth_limit_is_checked_like_any_other(env_class) -> No
         env_class(ltl=deepest, max_len=2 * MAX_DEPTH)
     with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH} levels"):
         Eventually(deepest)
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_env_kwarg_names_are_checked_against_the_constructor_before_any_build(env_id, monkeypatch) -> None:
+    from hytl_envs.registration import check_env_kwargs, env_kwarg_names
+
+    monkeypatch.setattr(load_env_creator(ENV_IDS[env_id]), "model_class", NotBuilt)
+    names = env_kwarg_names(env_id)
+    assert names[:2] == ("ltl", "reward_phi") and {"render_size", "max_episode_steps"} <= set(names)
+    check_env_kwargs(env_id, {"ltl": "x", "horizon": 1, "disable_env_checker": True})  # names only
+    with pytest.raises(ValueError) as error:
+        check_env_kwargs(env_id, {"ltll": "x", "horizon": 1})
+    assert str(error.value) == f"{env_id} takes no argument 'ltll'; valid: {', '.join(names)}"
+    with pytest.raises(ValueError, match="unknown env id"):
+        check_env_kwargs("HyTL-Lfit-v0", {})
