@@ -72,7 +72,7 @@ def _without_nan(value: Any) -> Any:
 def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run ``hytl-eval``; returns what it writes to ``eval.json``."""
     args = build_parser().parse_args(argv)
-    from hytl_sb3.runs.envs import quiet_robosuite
+    from hytl_envs.console import quiet_robosuite
 
     quiet_robosuite(verbose=args.verbose)
     if args.episodes <= 0:

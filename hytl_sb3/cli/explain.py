@@ -69,7 +69,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     from hytl_sb3.runs.models import load_run_model, read_run
 
     args = build_parser().parse_args(argv)
-    from hytl_sb3.runs.envs import quiet_robosuite
+    from hytl_envs.console import quiet_robosuite
 
     quiet_robosuite(verbose=args.verbose)
     run_folder = RunFolder(args.run_dir)

@@ -20,10 +20,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from hytl_envs.console import quiet_robosuite
 from hytl_sb3.cli.common import UsageError, add_options, add_verbose, console_entry, flag, given_fields
 from hytl_sb3.config import load_config_file
 from hytl_sb3.runs import RunFolder, RunOptions, resume_run, train_run
-from hytl_sb3.runs.envs import quiet_robosuite
 from hytl_sb3.runs.options import preset_field_names
 
 #: What ``--resume`` may change; every other option is the run's recorded one.

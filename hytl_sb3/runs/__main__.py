@@ -17,8 +17,8 @@ import json
 import sys
 from pathlib import Path
 
+from hytl_envs.console import quiet_robosuite
 from hytl_sb3.runs import RunError, RunFolder, RunOptions, resume_run, train_run
-from hytl_sb3.runs.envs import quiet_robosuite
 
 
 def main(argv: list[str] | None = None) -> None:

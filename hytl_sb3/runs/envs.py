@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import logging
 import signal
 import typing
 from collections.abc import Callable
@@ -14,39 +13,13 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 import hytl_envs
+from hytl_envs.console import quiet_robosuite, robosuite_is_quiet
 from hytl_envs.registration import check_env_kwargs
 from hytl_sb3.presets import MethodPreset, flatten_env
 from hytl_sb3.runs.folder import RunError
 from hytl_sb3.runs.options import VecEnvKind, check_env_id
 
 VEC_ENV_KINDS = typing.get_args(VecEnvKind)
-#: The logger robosuite writes its console messages to.
-ROBOSUITE_LOGGER = "robosuite_logs"
-
-
-class _ErrorsOnly(logging.Filter):
-    def filter(self, record: logging.LogRecord) -> bool:
-        return record.levelno >= logging.ERROR
-
-
-def quiet_robosuite(verbose: bool = False) -> None:
-    """Keep robosuite's warnings and INFO lines out of the console unless ``verbose``.
-
-    robosuite prints five warnings and several INFO lines when it is imported and when an env is
-    built (no private macro file, no robosuite_models, no mink, the controller config's path),
-    none of which concern a HyTL run. Its errors still show. Call it before robosuite is
-    imported (or any time after: the filter sits on robosuite's logger).
-    """
-    logger = logging.getLogger(ROBOSUITE_LOGGER)
-    for existing in [f for f in logger.filters if isinstance(f, _ErrorsOnly)]:
-        logger.removeFilter(existing)
-    if not verbose:
-        logger.addFilter(_ErrorsOnly())
-
-
-def robosuite_is_quiet() -> bool:
-    """Whether :func:`quiet_robosuite` filters robosuite's console messages in this process."""
-    return any(isinstance(f, _ErrorsOnly) for f in logging.getLogger(ROBOSUITE_LOGGER).filters)
 
 
 def _make_flat_env(

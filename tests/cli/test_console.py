@@ -10,8 +10,8 @@ import sys
 import types
 from pathlib import Path
 
+from hytl_envs.console import ROBOSUITE_LOGGER, quiet_robosuite, robosuite_is_quiet
 from hytl_sb3.runs.callbacks import LowLevelProgressBar
-from hytl_sb3.runs.envs import ROBOSUITE_LOGGER, quiet_robosuite, robosuite_is_quiet
 
 
 def test_a_training_log_reports_each_evaluation_without_robosuite_noise(
