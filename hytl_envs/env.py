@@ -31,7 +31,7 @@ from hytl_envs import primitives
 from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveCommand, PrimitiveConfig
 from hytl_envs.simulation.arm import RobosuiteArm, controller_config
-from hytl_envs.tasks import TaskSpec
+from hytl_envs.tasks import WORKSPACE_CAMERA, TaskSpec
 from hytl_envs.validation import check_settings, real_array
 
 # The layout of the ``"state"`` observation of every HyTL task: the robot part, then the task's
@@ -117,8 +117,11 @@ class HyTLEnv(gymnasium.Env):
         max_len: length the formula's token ids are padded to in the observation.
         affordance_penalty: weight of the affordance term, ``r_aff = -affordance_penalty ·
             (1 - affordance)`` (MAPLE: 15).
-        render_camera: camera rendered by :meth:`render`.
-        render_size: ``(height, width)`` of rendered frames.
+        render_camera: camera rendered by :meth:`render`: ``"workspace"``
+            (:data:`hytl_envs.tasks.WORKSPACE_CAMERA`, framed on the table top and the space
+            above it) or any robosuite camera of the task (``"frontview"``, ``"agentview"``, ...).
+        render_size: ``(height, width)`` of rendered frames (at most MuJoCo's offscreen buffer,
+            480 × 640 unless the model says otherwise).
         fast: execute primitives with the compiled low-level loop
             (:class:`hytl_envs.simulation.FastController`, the same physics as robosuite's
             ``env.step`` several times faster); ``False`` steps with robosuite's ``env.step``.
@@ -148,8 +151,8 @@ class HyTLEnv(gymnasium.Env):
         render_mode: str | None = None,
         max_len: int = 32,
         affordance_penalty: float = 15.0,
-        render_camera: str = "frontview",
-        render_size: tuple[int, int] = (256, 256),
+        render_camera: str = WORKSPACE_CAMERA,
+        render_size: tuple[int, int] = (480, 640),
         fast: bool = True,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:

@@ -18,6 +18,11 @@ from dataclasses import dataclass, field
 
 from hytl_envs.primitives import PrimitiveConfig
 
+#: The camera every task model adds, the envs' default ``render_camera``: framed on the table top
+#: and the space above it, where the primitives act (robosuite's ``frontview`` shows the whole
+#: robot from 1.6 m, a cube a few pixels wide; its ``agentview`` cuts off what the gripper lifts).
+WORKSPACE_CAMERA = "workspace"
+
 
 @dataclass(frozen=True)
 class TaskSpec:

@@ -19,9 +19,11 @@ import numpy as np
 from robosuite.models.arenas import TableArena
 from robosuite.models.objects import CompositeObject, MujocoObject
 from robosuite.models.tasks import ManipulationTask
-from robosuite.utils.mjcf_utils import CustomMaterial, array_to_string
+from robosuite.utils.mjcf_utils import CustomMaterial, array_to_string, find_elements, new_element
 from robosuite.utils.observables import Observable, sensor
 from robosuite.utils.placement_samplers import ObjectPositionSampler, UniformRandomSampler
+
+from hytl_envs.tasks import WORKSPACE_CAMERA
 
 #: MAPLE's table placement: the table top's centre at (-0.075, 0, 0.8) (robosuite: (0, 0, 0.8)).
 TABLE_OFFSET = (-0.075, 0.0, 0.8)
@@ -37,6 +39,27 @@ PANDA_INIT_QPOS = (0.0, np.pi / 16.0, 0.0, -np.pi / 2.0 - np.pi / 3.0, 0.0, np.p
 INITIALIZATION_NOISE = {"magnitude": 0.02, "type": "gaussian"}
 #: robosuite's horizon is never reached: the HyTL env counts its own 150-step budget.
 LARGE_HORIZON = 10**9
+
+#: Where :data:`~hytl_envs.tasks.WORKSPACE_CAMERA` stands: the point it looks at, its distance
+#: (m), azimuth from +x and elevation (°); the table top and the space above it, from the front right.
+WORKSPACE_VIEW = {"target": (-0.1, 0.0, 0.97), "distance": 1.05, "azimuth": 20.0, "elevation": 30.0}
+WORKSPACE_FOVY = 45.0
+
+
+def look_at(
+    target: Sequence[float], distance: float, azimuth: float, elevation: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A camera's position and MuJoCo ``xyaxes`` (its right and up axes) looking at ``target``
+    from ``distance`` at ``azimuth`` (from +x, towards +y) and ``elevation`` (degrees)."""
+    a, e = np.radians(azimuth), np.radians(elevation)
+    position = np.asarray(target) + distance * np.array(
+        [np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)]
+    )
+    forward = (np.asarray(target) - position) / distance
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    return position, np.concatenate([right, np.cross(right, forward)])
+
 
 #: The robosuite arguments every task model defaults differently from robosuite: MAPLE's
 #: settings, no cameras, and what the HyTL env relies on (``hard_reset=False``, a horizon
@@ -183,6 +206,23 @@ class HyTLTaskModel:
             sampler.rng = rng
 
     # ------------------------------------------------------------------ shared helpers
+
+    def _initialize_sim(self, xml_string: str | None = None) -> None:
+        """robosuite's, with the :data:`WORKSPACE_CAMERA` added to the model (a camera changes
+        no physics)."""
+        model = self.model  # type: ignore[attr-defined]
+        if find_elements(model.worldbody, "camera", {"name": WORKSPACE_CAMERA}, return_first=True) is None:
+            position, axes = look_at(**WORKSPACE_VIEW)
+            model.worldbody.append(
+                new_element(
+                    "camera",
+                    name=WORKSPACE_CAMERA,
+                    pos=array_to_string(position),
+                    xyaxes=array_to_string(axes),
+                    fovy=str(WORKSPACE_FOVY),
+                )
+            )
+        super()._initialize_sim(xml_string)  # type: ignore[misc]
 
     def _setup_observables(self) -> dict[str, Observable]:
         """robosuite's observables plus ``object_state`` (:meth:`object_observation`)."""
