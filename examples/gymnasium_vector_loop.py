@@ -9,12 +9,11 @@ No wrapper and no RL library: ``gymnasium.make_vec`` batches the Dict observatio
 
 from __future__ import annotations
 
-import argparse
-
 import gymnasium
 import numpy as np
 
 import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.console import ScriptParser, env_id, positive_int, quiet_robosuite
 
 
 def main(envs: int = 2, calls: int = 50, env_id: str = "HyTL-Lift-v0") -> dict[str, float]:
@@ -40,9 +39,13 @@ def main(envs: int = 2, calls: int = 50, env_id: str = "HyTL-Lift-v0") -> dict[s
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--envs", type=int, default=2)
-    parser.add_argument("--calls", type=int, default=50, help="vector steps (primitive calls per env)")
-    parser.add_argument("--env", default="HyTL-Lift-v0")
+    parser = ScriptParser(description=__doc__.splitlines()[0])  # a bad argument: one line, exit 2
+    parser.add_argument("--envs", type=positive_int, default=2)
+    parser.add_argument(
+        "--calls", type=positive_int, default=50, help="vector steps (primitive calls per env)"
+    )
+    parser.add_argument("--env", type=env_id, default="HyTL-Lift-v0")
+    parser.add_verbose()
     arguments = parser.parse_args()
+    quiet_robosuite(verbose=arguments.verbose)  # robosuite's warnings and INFO lines off the console
     main(arguments.envs, arguments.calls, arguments.env)

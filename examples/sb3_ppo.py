@@ -9,13 +9,12 @@ SB3 feeds the formula's token ids to its MLP as numbers).
 
 from __future__ import annotations
 
-import argparse
-
 import gymnasium
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 
 import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.console import ScriptParser, env_id, positive_int, quiet_robosuite
 from hytl_envs.wrappers import FlattenHybridAction
 
 
@@ -28,8 +27,10 @@ def main(steps: int = 2048, env_id: str = "HyTL-Lift-v0", n_steps: int = 256) ->
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2048, help="primitive calls")
-    parser.add_argument("--env", default="HyTL-Lift-v0")
+    parser = ScriptParser(description=__doc__.splitlines()[0])  # a bad argument: one line, exit 2
+    parser.add_argument("--steps", type=positive_int, default=2048, help="primitive calls")
+    parser.add_argument("--env", type=env_id, default="HyTL-Lift-v0")
+    parser.add_verbose()
     arguments = parser.parse_args()
+    quiet_robosuite(verbose=arguments.verbose)  # robosuite's warnings and INFO lines off the console
     main(arguments.steps, arguments.env)

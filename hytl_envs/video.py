@@ -3,19 +3,22 @@
 A :class:`VideoRecorder` attaches to a HyTL env (through
 :attr:`~hytl_envs.env.HyTLEnv.low_level_observer`) and, while attached, renders one frame at
 every :meth:`~hytl_envs.env.HyTLEnv.reset` and one after every low-level control step of every
-primitive, so an episode of ``n`` low-level steps gives ``n + 1`` frames. Each frame gets a
-dark caption band below the rendered image, in Pillow's default font, with
+primitive, so an episode of ``n`` low-level steps gives ``n + 1`` frames. The envs render their
+``workspace`` camera (framed on the table top and the space above it) at 480 × 640 by default;
+``render_camera`` and ``render_size`` choose others. Each frame gets a dark caption band below
+the rendered image, in Pillow's default font, with
 
+- a header: ``episode k · step s/H · success at step t`` (in green) or ``· failure`` (in red):
+  the episode's number in the recording, its low-level steps so far against its budget
+  (``horizon``), and its outcome, the step at which the env judged it a success (the end of the
+  first primitive call after which the formula is ``true``), shown on every frame of the episode;
 - the primitive and its decoded command, in world coordinates (m, rad): ``reach to (x, y, z)``,
   ``grasp at (x, y, z), yaw 0.40``, ``push from (x, y, z) by (dx, dy, dz), yaw 0.40``,
   ``atomic by (dx, dy, dz), yaw +0.10, gripper close``, ``release`` (``reset`` at a reset);
 - ``LTL:`` the task formula progressed through the labels of this frame, i.e. what it would
   be if the primitive ended here: at a primitive's last step it is the formula the env reports
   in ``info["ltl"]``; at a reset, the task formula;
-- ``labels:`` the propositions that hold;
-
-and, in a dark box at the image's top left, ``step k/H``: the episode's low-level steps so far
-against its budget (``horizon``).
+- ``labels:`` the propositions that hold.
 
 Usage::
 
@@ -26,31 +29,37 @@ Usage::
     import hytl_envs
     from hytl_envs.video import VideoRecorder, check_video_path
 
-    path = check_video_path("lift.gif")  # ValueError now, not after the episodes
+    path = check_video_path("runs/lift.mp4")  # ValueError now, not after the episodes
     env = gymnasium.make("HyTL-Lift-v0", render_mode="rgb_array")
     with VideoRecorder(env) as recorder:  # any wrapper of a HyTL env, or vec_env.envs[0]
         obs, info = env.reset(seed=0)
         ...  # env.step(...) until the episode ends; more episodes append to the same video
-    recorder.save(path, fps=10)  # GIF (Pillow) or MP4 (ffmpeg on the PATH)
+    recorder.save(path, fps=10)  # MP4 (ffmpeg on the PATH) or GIF (Pillow)
 
 Lines too long for the band are wrapped, then shortened with ``…``. ``recorder.frames`` holds
-the captioned frames (``uint8``, ``(height + band, width, 3)``) and ``recorder.captions`` their
-captions as text (``"step k/H"``, then the band's lines). Under an SB3 ``DummyVecEnv``
+the captioned frames (``uint8``, ``(height + band, width, 3)``, drawn when read: the recorder
+keeps each render at one byte a pixel, in the palette of the first, about 45 MB a 150-step
+episode at 480 × 640), ``recorder.captions`` their captions as text (the band's lines) and
+``recorder.episodes`` each episode's success step. Under an SB3 ``DummyVecEnv``
 (``VideoRecorder(vec_env.envs[0])``) the automatic resets are recorded like any other. The env
 must be made with ``render_mode="rgb_array"``; frames narrower than ``min_width`` pixels are scaled up so that
 the captions stay readable. A recorder records until :meth:`VideoRecorder.detach` (or the end
 of the ``with`` block); an env has at most one recorder attached at a time. Without one the
 env renders nothing and the primitive loop pays one ``None`` check per low-level step.
 
+Sizes at 480 × 640: a 150-step episode is about 2.5 MB as a GIF and a few hundred kB as an MP4.
 Only numpy and Pillow are needed (and the ``ffmpeg`` program for MP4).
 """
 
 from __future__ import annotations
 
+import itertools
 import re
 import shutil
 import subprocess
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -58,18 +67,20 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from hytl_envs.ltl import progress
+from hytl_envs.ltl import TRUE, Formula, progress
 from hytl_envs.primitives import PrimitiveCommand
 
 #: File suffixes :meth:`VideoRecorder.save` writes, and what each needs.
 VIDEO_FORMATS = {".gif": "Pillow", ".mp4": "the ffmpeg program on the PATH"}
 
-#: Number of text lines of the caption band: the command (up to 2), the formula (what is left
-#: but one) and the labels.
-CAPTION_LINES = 5
+#: Number of text lines of the caption band: the header (episode, step, outcome), the command
+#: (up to 2), the formula (what is left but one) and the labels.
+CAPTION_LINES = 6
 
 _BAND_COLOUR = (20, 20, 20)
 _TEXT_COLOUR = (235, 235, 235)
+_SUCCESS_COLOUR = (110, 220, 110)
+_FAILURE_COLOUR = (240, 120, 100)
 _ELLIPSIS = "…"
 # A command's line breaks fall between its parts, never inside "(x, y, z)", "yaw 0.40" or
 # "gripper close".
@@ -122,6 +133,37 @@ def _vector(values: Any, signed: bool = False) -> str:
     return "(" + ", ".join(format(float(value), spec) for value in values) + ")"
 
 
+@dataclass(frozen=True)
+class _Record:
+    """What one frame shows, kept until the video is drawn (:meth:`VideoRecorder._draw`)."""
+
+    render: Image.Image  # the rendered image, scaled, in the video's palette (one byte a pixel)
+    episode: int  # 1 for the first episode recorded
+    call: int  # which primitive call of the recording (0 for a reset)
+    steps: int  # the episode's low-level steps so far
+    horizon: int
+    formula: Formula  # the formula progressed through this frame's labels
+    lines: tuple[str, ...]  # the command, formula and labels lines of the band
+
+
+class _Frames(Sequence[np.ndarray]):
+    """The captioned frames of a recorder, drawn when read (see :attr:`VideoRecorder.frames`)."""
+
+    def __init__(self, recorder: VideoRecorder) -> None:
+        self._recorder = recorder
+
+    def __len__(self) -> int:
+        return len(self._recorder._records)
+
+    def __getitem__(self, index: int) -> np.ndarray:  # type: ignore[override]
+        if not isinstance(index, int | np.integer):
+            raise TypeError("frames are read one at a time: frames[i]")
+        records = self._recorder._records
+        index = range(len(records))[index]  # negative indices, and IndexError
+        outcomes = self._recorder._outcomes()
+        return np.asarray(self._recorder._draw(records[index], outcomes[records[index].episode]))
+
+
 class VideoRecorder:
     """Records captioned frames of a HyTL env at the control rate (see the module docstring).
 
@@ -147,13 +189,35 @@ class VideoRecorder:
             raise RuntimeError("this env already has a low-level observer (another VideoRecorder?)")
         self.env = base
         self.min_width = int(min_width)
-        #: The captioned frames, in order.
-        self.frames: list[np.ndarray] = []
-        #: The caption of every frame, its lines joined by newlines.
-        self.captions: list[str] = []
+        self._records: list[_Record] = []
         self._font: Any = None
+        self._palette: Image.Image | None = None
+        self._episode = 0
+        self._call = 0
+        self._command: PrimitiveCommand | None = None
         self._attached = True
         base.low_level_observer = self._record
+
+    @property
+    def frames(self) -> Sequence[np.ndarray]:
+        """The captioned frames, in order (``uint8``, ``(height + band, width, 3)``), each drawn
+        when it is read: a recorder keeps one byte a pixel of every render, not the frames."""
+        return _Frames(self)
+
+    @property
+    def captions(self) -> list[str]:
+        """The caption of every frame: the band's lines joined by newlines."""
+        outcomes = self._outcomes()
+        return ["\n".join(self._band_lines(record, outcomes[record.episode])[0]) for record in self._records]
+
+    @property
+    def episodes(self) -> dict[int, int | None]:
+        """Each recorded episode's number and the low-level step of its success (``None``: none).
+
+        An episode succeeds where the env judges it: at the end of the first primitive call after
+        which its progressed formula is ``true``.
+        """
+        return dict(self._outcomes())
 
     @property
     def attached(self) -> bool:
@@ -178,71 +242,133 @@ class VideoRecorder:
         """Write the frames as a GIF (Pillow) or an MP4 (ffmpeg), chosen by the suffix.
 
         ``fps`` is the frame rate; the env's control frequency (``env.metadata["render_fps"]``,
-        10 Hz by default) plays the episode in real time.
+        10 Hz by default) plays the episode in real time. A GIF has one palette for every frame
+        and no dithering, so that what does not move compresses (about 2.5 MB a 150-step episode
+        at 480 × 640); an MP4 (H.264) is several times smaller.
 
         :raises ValueError: as :func:`check_video_path` does, or when no frame was recorded.
         """
         path = check_video_path(path)
-        if not self.frames:
+        if not self._records:
             raise ValueError("no frames recorded: attach the recorder before reset() and step()")
         if fps <= 0:
             raise ValueError(f"fps must be positive, got {fps}")
+        outcomes = self._outcomes()
+        frames = (self._draw(record, outcomes[record.episode]) for record in self._records)
         if path.suffix.lower() == ".gif":
-            images = [Image.fromarray(frame) for frame in self.frames]
+            # The renders are in the palette already, and the band's colours are in it too.
+            images = [frame.quantize(palette=self._palette, dither=Image.Dither.NONE) for frame in frames]
             # GIF delays are in 10 ms units; every frame differs (the step count), none is merged.
             images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
         else:
-            _write_mp4(self.frames, path, fps)
+            _write_mp4(frames, path, fps)
         return path
 
     # ------------------------------------------------------------------ recording
 
     def _record(self, command: PrimitiveCommand | None, episode_steps: int) -> None:
         env = self.env
+        if command is None:
+            self._episode += 1
+        if command is None or command is not self._command:
+            self._call += 1
+        self._command = command
         labels = env.labels()
         formula = env.progressed_formula if command is None else progress(env.progressed_formula, labels)
-        frame = env.render()
-        image = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+        image = Image.fromarray(np.asarray(env.render(), dtype=np.uint8))
         if image.width < self.min_width:
             height = round(image.height * self.min_width / image.width)
             image = image.resize((self.min_width, height), Image.Resampling.BILINEAR)
-        step = f"step {episode_steps}/{env.horizon}"
+        if self._palette is None:  # the first render's colours: the scene every later one shows
+            self._palette = _video_palette(image)
         label_text = "labels: " + (", ".join(sorted(labels)) if labels else "none")
         lines = self._layout(describe_command(command), f"LTL: {formula}", label_text, image.width)
-        self.frames.append(self._draw(image, step, lines))
-        self.captions.append("\n".join([step, *lines]))
+        self._records.append(
+            _Record(
+                render=image.quantize(palette=self._palette, dither=Image.Dither.NONE),
+                episode=self._episode,
+                call=0 if command is None else self._call,
+                steps=episode_steps,
+                horizon=env.horizon,
+                formula=formula,
+                lines=tuple(lines),
+            )
+        )
+
+    def _outcomes(self) -> dict[int, int | None]:
+        """Each episode's success step: the first call that ends with the formula ``true``.
+
+        A call ends at its last frame (the next frame belongs to another call or episode); the
+        formula there is the one the env progressed at that call's end.
+        """
+        outcomes: dict[int, int | None] = {}
+        for record, following in zip(self._records, [*self._records[1:], None], strict=True):
+            outcomes.setdefault(record.episode, None)
+            ends_call = following is None or following.call != record.call
+            if ends_call and record.call and record.formula == TRUE and outcomes[record.episode] is None:
+                outcomes[record.episode] = record.steps
+        return outcomes
+
+    def _band_lines(self, record: _Record, success_at: int | None) -> tuple[list[str], str]:
+        """The band's lines (the header first) and the header's outcome part."""
+        outcome = "failure" if success_at is None else f"success at step {success_at}"
+        header = f"episode {record.episode} · step {record.steps}/{record.horizon} · "
+        return [header + outcome, *record.lines], outcome
 
     def _font_for(self, width: int) -> Any:
         if self._font is None:
-            # Pillow's scalable default font (pillow>=10.1): 12 px at 256 px wide.
-            self._font = ImageFont.load_default(size=max(10, round(width / 21)))
+            # Pillow's scalable default font (pillow>=10.1): 12 px up to 384 px wide, 20 px at 640.
+            self._font = ImageFont.load_default(size=max(12, round(width / 32)))
         return self._font
 
     def _layout(self, command: str, formula: str, labels: str, width: int) -> list[str]:
-        """The band's lines: the command (up to 2), the formula (up to the rest), the labels."""
+        """The lines below the header: the command (up to 2), the formula (up to the rest), the labels."""
         font = self._font_for(width)
         usable = width - 2 * _margin(font)
         lines = _wrap(command, font, usable, 2, words=_COMMAND_WORDS)
-        lines += _wrap(formula, font, usable, CAPTION_LINES - len(lines) - 1)
-        lines += [""] * (CAPTION_LINES - 1 - len(lines))
+        lines += _wrap(formula, font, usable, CAPTION_LINES - len(lines) - 2)
+        lines += [""] * (CAPTION_LINES - 2 - len(lines))
         return [*lines, _shorten(labels, font, usable)]
 
-    def _draw(self, image: Image.Image, step: str, lines: Sequence[str]) -> np.ndarray:
-        """The frame with the step count in a dark box at its top left and the band below it."""
+    def _draw(self, record: _Record, success_at: int | None) -> Image.Image:
+        """The frame: the render above a dark band with the header and the caption lines."""
+        image = record.render.convert("RGB")
         font = self._font_for(image.width)
         margin = _margin(font)
         line_height = _line_height(font)
         band = CAPTION_LINES * line_height + 2 * margin
         canvas = Image.new("RGB", (image.width, image.height + band), _BAND_COLOUR)
-        canvas.paste(image.convert("RGB"), (0, 0))
+        canvas.paste(image, (0, 0))
         draw = ImageDraw.Draw(canvas)
-        draw.rectangle((0, 0, font.getlength(step) + 2 * margin, line_height + margin), fill=_BAND_COLOUR)
-        draw.text((margin, margin // 2), step, fill=_TEXT_COLOUR, font=font)
-        for index, line in enumerate(lines):
-            draw.text(
-                (margin, image.height + margin + index * line_height), line, fill=_TEXT_COLOUR, font=font
-            )
-        return np.asarray(canvas, dtype=np.uint8)
+        lines, outcome = self._band_lines(record, success_at)
+        top = image.height + margin
+        header = lines[0].removesuffix(outcome)
+        draw.text((margin, top), header, fill=_TEXT_COLOUR, font=font)
+        colour = _FAILURE_COLOUR if success_at is None else _SUCCESS_COLOUR
+        draw.text((margin + font.getlength(header), top), outcome, fill=colour, font=font)
+        for index, line in enumerate(lines[1:], start=1):
+            draw.text((margin, top + index * line_height), line, fill=_TEXT_COLOUR, font=font)
+        return canvas
+
+
+def _video_palette(render: Image.Image) -> Image.Image:
+    """The palette of a recording: the first render's colours and the caption band's.
+
+    An octree keeps the colours of small objects (a median cut turns a red cube brown); a
+    palette for the whole video, without dithering, keeps what does not move identical from
+    frame to frame, which is what lets a GIF compress it.
+    """
+    band = [_BAND_COLOUR]
+    for colour in (_TEXT_COLOUR, _SUCCESS_COLOUR, _FAILURE_COLOUR):  # with the text's anti-aliasing
+        band += [
+            tuple(round(b + (c - b) * k / 4) for b, c in zip(_BAND_COLOUR, colour, strict=True))
+            for k in range(1, 5)
+        ]
+    scene = render.convert("RGB").quantize(colors=256 - len(band), method=Image.Quantize.FASTOCTREE)
+    colours = scene.getpalette()[: 3 * (256 - len(band))]
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(colours + [value for colour in band for value in colour])
+    return palette
 
 
 def _margin(font: Any) -> int:
@@ -281,24 +407,30 @@ def _wrap(text: str, font: Any, width: float, max_lines: int, words: str = r"\S+
     return [_shorten(line, font, width) for line in lines]
 
 
-def _write_mp4(frames: Sequence[np.ndarray], path: Path, fps: float) -> None:
-    """Pipe raw RGB frames into ffmpeg (H.264, yuv420p: even sizes, so the frame is padded)."""
-    height, width = frames[0].shape[:2]
+def _write_mp4(frames: Iterable[Image.Image], path: Path, fps: float) -> None:
+    """Stream raw RGB frames into ffmpeg (H.264, yuv420p: even sizes, so the frame is padded)."""
+    frames = iter(frames)
+    first = next(frames)
     command = [
         "ffmpeg", "-y", "-loglevel", "error",
-        "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{fps}", "-i", "-",
+        "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{first.width}x{first.height}", "-r", f"{fps}", "-i", "-",
         "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
         "-c:v", "libx264", "-pix_fmt", "yuv420p", str(path),
     ]  # fmt: skip
-    result = subprocess.run(
-        command,
-        input=b"".join(np.ascontiguousarray(frame).tobytes() for frame in frames),
-        capture_output=True,
-    )
-    if result.returncode != 0:
-        raise RuntimeError(
-            f"ffmpeg failed writing {str(path)!r}: {result.stderr.decode(errors='replace').strip()}"
-        )
+    with tempfile.TemporaryFile() as errors:
+        process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=errors)
+        assert process.stdin is not None
+        try:
+            for frame in itertools.chain([first], frames):
+                process.stdin.write(frame.tobytes())
+        except BrokenPipeError:
+            pass  # ffmpeg stopped early: its status and message say why
+        finally:
+            process.stdin.close()
+        if process.wait() != 0:
+            errors.seek(0)
+            message = errors.read().decode(errors="replace").strip()
+            raise RuntimeError(f"ffmpeg failed writing {str(path)!r}: {message}")
 
 
 __all__ = ["CAPTION_LINES", "VIDEO_FORMATS", "VideoRecorder", "check_video_path", "describe_command"]

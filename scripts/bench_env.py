@@ -28,7 +28,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections.abc import Callable
@@ -39,6 +38,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.console import ScriptParser, positive_int, quiet_robosuite
+from hytl_envs.console import env_id as hytl_id
 from hytl_envs.simulation.arm import controller_config
 from hytl_envs.wrappers import FlattenHybridAction
 
@@ -265,20 +266,28 @@ def bench_vec(env_id: str, workers: int, seconds: float, seed: int) -> tuple[flo
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000, help="low-level control steps timed per env")
-    parser.add_argument("--resets", type=int, default=50, help="resets timed per env")
+    parser = ScriptParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--steps", type=positive_int, default=3000, help="low-level control steps timed per env"
+    )
+    parser.add_argument("--resets", type=positive_int, default=50, help="resets timed per env")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--tasks", nargs="*", default=list(STOCK), help="HyTL ids to benchmark")
-    parser.add_argument("--vec-task", default="HyTL-Stack-v0", help="task of the vector-env comparison")
-    parser.add_argument("--workers", type=int, default=2, help="SubprocVecEnv workers")
+    parser.add_argument("--tasks", nargs="*", type=hytl_id, default=list(STOCK), help="HyTL ids to benchmark")
+    parser.add_argument(
+        "--vec-task", type=hytl_id, default="HyTL-Stack-v0", help="task of the vector-env comparison"
+    )
+    parser.add_argument("--workers", type=positive_int, default=2, help="SubprocVecEnv workers")
     parser.add_argument(
         "--vec-seconds",
         type=float,
         default=40.0,
         help="seconds per side of the vector-env comparison (0: skip)",
     )
+    parser.add_verbose()
     args = parser.parse_args()
+    if args.vec_seconds < 0:
+        parser.error(f"--vec-seconds must be 0 (skip) or more, got {args.vec_seconds}")
+    quiet_robosuite(verbose=args.verbose)
     load_before = os.getloadavg()
 
     rows = [(env_id, bench(env_id, args.steps, args.resets, args.seed)) for env_id in args.tasks]

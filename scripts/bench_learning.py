@@ -31,18 +31,20 @@ Usage (hours of CPU time for the full set; see docs/performance.md for the measu
 
 from __future__ import annotations
 
-import argparse
 import csv
 import shutil
 import subprocess
 import sys
 import time
+from argparse import Namespace
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from hytl_envs.console import ScriptParser, env_id, positive_int
 from hytl_envs.registration import ENV_IDS, MAX_TASK_REWARD
+from hytl_sb3.presets import PRESETS, PROFILES
 from hytl_sb3.runs import RunFolder
 
 #: Low-level steps per run by default: the issue's budgets (Lift 100k, Stack 300k) and what a
@@ -61,9 +63,7 @@ def run_dir_of(out: Path, task: str, algo: str, seed: int, variant: str = "") ->
     return out / task / (f"{algo}-{variant}-seed{seed}" if variant else f"{algo}-seed{seed}")
 
 
-def train_command(
-    task: str, algo: str, seed: int, steps: int, args: argparse.Namespace, run_dir: Path
-) -> list[str]:
+def train_command(task: str, algo: str, seed: int, steps: int, args: Namespace, run_dir: Path) -> list[str]:
     """The hytl-train command that starts or continues one run."""
     common = ["--threads", "1", "--no-progress"]
     if RunFolder(run_dir).is_run():
@@ -93,7 +93,7 @@ def finished(run_dir: Path, steps: int) -> bool:
     return run.final_model.is_file() and bool(rows) and float(rows[-1]["low_level_steps"]) >= steps
 
 
-def train_one(task: str, algo: str, seed: int, steps: int, args: argparse.Namespace) -> str:
+def train_one(task: str, algo: str, seed: int, steps: int, args: Namespace) -> str:
     run_dir = run_dir_of(args.out, task, algo, seed, args.variant)
     if finished(run_dir, steps):
         return f"{run_dir}: already finished"
@@ -133,7 +133,7 @@ def first_at(steps: np.ndarray, success: np.ndarray, level: float) -> str:
     return f"{steps[reached[0]]:.0f}" if reached.size else "not reached"
 
 
-def report(args: argparse.Namespace) -> None:
+def report(args: Namespace) -> None:
     """Copy the evaluations, draw the figure and write the table of every run under ``--out``."""
     from hytl_sb3.analysis.plots import plot_curve_grid
 
@@ -199,19 +199,23 @@ def report(args: argparse.Namespace) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="+", default=list(ENV_IDS), choices=list(ENV_IDS))
-    parser.add_argument("--algos", nargs="+", default=["hytl", "maple"])
+    parser = ScriptParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", type=env_id, default=list(ENV_IDS))
+    parser.add_argument("--algos", nargs="+", default=["hytl", "maple"], choices=list(PRESETS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     parser.add_argument(
         "--steps",
-        type=int,
+        type=positive_int,
         help="low-level steps per run (default: per task, Lift 100k, Stack 300k, others 150k)",
     )
-    parser.add_argument("--eval-every", type=int, default=5_000, help="low-level steps between evaluations")
-    parser.add_argument("--eval-episodes", type=int, default=10)
-    parser.add_argument("--profile", default="cpu", help="hytl-train --profile of new runs")
-    parser.add_argument("--jobs", type=int, default=2, help="runs training at once (one core each)")
+    parser.add_argument(
+        "--eval-every", type=positive_int, default=5_000, help="low-level steps between evaluations"
+    )
+    parser.add_argument("--eval-episodes", type=positive_int, default=10)
+    parser.add_argument(
+        "--profile", default="cpu", choices=list(PROFILES), help="hytl-train --profile of new runs"
+    )
+    parser.add_argument("--jobs", type=positive_int, default=2, help="runs training at once (one core each)")
     parser.add_argument("--out", type=Path, default=Path("runs/bench_learning"), help="folder of the runs")
     parser.add_argument("--docs", type=Path, default=Path("docs/learning"), help="folder of the results")
     parser.add_argument(

@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from hytl_envs.console import ScriptParser, positive_int, quiet_robosuite
 from hytl_envs.simulation.fast_control import random_osc_actions as random_actions
 from hytl_envs.simulation.fast_control import stock_robosuite_env as make_env
 
@@ -38,16 +39,22 @@ def steps_per_second(step, actions: list[np.ndarray]) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = ScriptParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default="Lift", help="stock robosuite task (default: Lift)")
-    parser.add_argument("--steps", type=int, default=200, help="control steps per timed run")
-    parser.add_argument("--repeats", type=int, default=3, help="timed runs of each, best reported")
+    parser.add_argument("--steps", type=positive_int, default=200, help="control steps per timed run")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="timed runs of each, best reported")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_verbose()
     args = parser.parse_args()
+    quiet_robosuite(verbose=args.verbose)
 
     import mujoco
+    import robosuite
+
+    if args.task not in robosuite.ALL_ENVIRONMENTS:
+        parser.error(
+            f"--task {args.task!r} is not a robosuite task; tasks: {', '.join(sorted(robosuite.ALL_ENVIRONMENTS))}"
+        )
 
     from hytl_envs.simulation import FastController
 

@@ -23,16 +23,16 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Callable
 
 import numpy as np
 import torch as th
 
+from hytl_envs.console import ScriptParser, positive_int, quiet_robosuite
 from hytl_sb3.hybrid_sac import HybridSAC
 from hytl_sb3.presets import get_preset, make_model
-from hytl_sb3.runs.envs import make_vec_env, quiet_robosuite
+from hytl_sb3.runs.envs import make_vec_env
 from hytl_sb3.runs.evaluation import Episode, evaluate
 
 CACHE_SIZE = 64
@@ -84,18 +84,22 @@ def same_episodes(first: list[Episode], second: list[Episode]) -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--calls", type=int, default=100, help="predict calls per round and setting")
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--episodes", type=int, default=2, help="evaluation episodes per round")
+    parser = ScriptParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--calls", type=positive_int, default=100, help="predict calls per round and setting")
+    parser.add_argument("--rounds", type=positive_int, default=5)
+    parser.add_argument("--episodes", type=positive_int, default=2, help="evaluation episodes per round")
     parser.add_argument(
-        "--threads", type=int, default=None, help="torch threads (default: torch's, as hytl-eval runs)"
+        "--threads",
+        type=positive_int,
+        default=None,
+        help="torch threads (default: torch's, as hytl-eval runs)",
     )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_verbose()
     args = parser.parse_args()
     if args.threads is not None:
         th.set_num_threads(args.threads)
-    quiet_robosuite()
+    quiet_robosuite(verbose=args.verbose)
 
     env = make_vec_env("HyTL-Lift-v0", get_preset("hytl"), 1, None, None, "dummy")
     model = make_model("hytl", env, seed=args.seed)

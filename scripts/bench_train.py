@@ -18,7 +18,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import time
 from typing import Any
 
@@ -30,6 +29,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import DictReplayBuffer
 from stable_baselines3.common.logger import configure
 
+from hytl_envs.console import ScriptParser, positive_int
 from hytl_sb3.presets import make_model
 
 STATE_DIM, MAX_LEN, VOCAB_SIZE, ACTION_DIM = 21, 32, 11, 13
@@ -91,13 +91,15 @@ def steps_per_second(model: Any, steps: int, batch_size: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=100, help="gradient steps per round and model")
-    parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--batch-size", type=int, default=1024)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (the machine has 2 cores)")
+    parser = ScriptParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=positive_int, default=100, help="gradient steps per round and model")
+    parser.add_argument("--rounds", type=positive_int, default=3)
+    parser.add_argument("--batch-size", type=positive_int, default=1024)
     parser.add_argument(
-        "--transitions", type=int, default=20_000, help="synthetic transitions in each buffer"
+        "--threads", type=positive_int, default=1, help="torch threads (the machine has 2 cores)"
+    )
+    parser.add_argument(
+        "--transitions", type=positive_int, default=20_000, help="synthetic transitions in each buffer"
     )
     args = parser.parse_args()
     th.set_num_threads(args.threads)

@@ -21,7 +21,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import cProfile
 import pstats
 import tempfile
@@ -29,7 +28,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from hytl_envs.console import ScriptParser, env_id, positive_int
 from hytl_sb3.cli.train import train
+from hytl_sb3.presets import PRESETS
 
 
 def parts() -> dict[str, list[Any]]:
@@ -52,13 +53,19 @@ def cumulative(stats: pstats.Stats, functions: list[Any]) -> tuple[float, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="HyTL-Stack-v0")
-    parser.add_argument("--algo", default="hytl")
-    parser.add_argument("--steps", type=int, default=3000, help="low-level steps (MAPLE's epoch: 3000)")
-    parser.add_argument("--learning-starts", type=int, default=50, help="random primitive calls first")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (the machine has 2 cores)")
-    parser.add_argument("--top", type=int, default=25, help="functions listed by own time")
+    parser = ScriptParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", type=env_id, default="HyTL-Stack-v0")
+    parser.add_argument("--algo", default="hytl", choices=list(PRESETS))
+    parser.add_argument(
+        "--steps", type=positive_int, default=3000, help="low-level steps (MAPLE's epoch: 3000)"
+    )
+    parser.add_argument(
+        "--learning-starts", type=positive_int, default=50, help="random primitive calls first"
+    )
+    parser.add_argument(
+        "--threads", type=positive_int, default=1, help="torch threads (the machine has 2 cores)"
+    )
+    parser.add_argument("--top", type=positive_int, default=25, help="functions listed by own time")
     parser.add_argument("--out", type=Path, default=None, help="where to keep the .prof file")
     args = parser.parse_args()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 import re
 
@@ -18,7 +19,7 @@ from hytl_envs.wrappers import FlattenHybridAction
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is first imported
 
-STEP = re.compile(r"step (\d+)/150")
+HEADER = re.compile(r"episode (\d+) · step (\d+)/150 · (failure|success at step \d+)$")
 
 
 @pytest.fixture(scope="module")
@@ -63,8 +64,9 @@ def test_one_captioned_frame_per_low_level_step_and_reset(env, tmp_path):
     assert steps[0] == 1 and steps[2] == base.primitive_config.release_steps
     assert len(recorder.frames) == len(recorder.captions) == 1 + sum(steps)
     # The step count runs 0 (the reset) … n, one frame per low-level step.
-    counts = [int(STEP.match(caption).group(1)) for caption in recorder.captions]
-    assert counts == list(range(1 + sum(steps)))
+    headers = [HEADER.match(caption.splitlines()[0]) for caption in recorder.captions]
+    assert [int(header.group(2)) for header in headers] == list(range(1 + sum(steps)))
+    assert {(header.group(1), header.group(3)) for header in headers} == {("1", "failure")}
     # Frames are scaled up to a readable width, the band added below, all the same size.
     shapes = {frame.shape for frame in recorder.frames}
     assert len(shapes) == 1 and all(frame.dtype == np.uint8 for frame in recorder.frames)
@@ -85,12 +87,45 @@ def test_one_captioned_frame_per_low_level_step_and_reset(env, tmp_path):
         labels = ", ".join(sorted(info["labels"])) or "none"
         assert lines[-1] == f"labels: {labels}"
     assert recorder.captions[0].splitlines()[2] == f"LTL: {base.formula}"
-    assert all(len(caption.splitlines()) == 1 + CAPTION_LINES for caption in recorder.captions)
+    assert all(len(caption.splitlines()) == CAPTION_LINES for caption in recorder.captions)
 
     path = recorder.save(tmp_path / "lift.gif", fps=10)
     with Image.open(path) as gif:
         assert gif.n_frames == len(recorder.frames)
         assert gif.size == (width, height) and gif.info["duration"] == 100
+
+
+def test_the_caption_numbers_the_episodes_and_gives_each_its_outcome(env, tmp_path):
+    from hytl_envs.scripted import make_policy
+
+    base = env.unwrapped
+    policy = make_policy(base)
+    with VideoRecorder(env) as recorder:
+        observation, _ = env.reset(seed=0)
+        while True:  # the scripted Lift: a success within a few calls
+            observation, _, terminated, truncated, info = base.step(policy(observation))
+            if info["is_success"] or terminated or truncated:
+                break
+        assert info["is_success"]
+        success_at = info["episode_low_level_steps"]
+        env.reset(seed=1)
+        run_calls(env, CALLS[2:])  # a release: no success
+    assert recorder.episodes == {1: success_at, 2: None}
+    headers = [caption.splitlines()[0] for caption in recorder.captions]
+    first = [header for header in headers if header.startswith("episode 1 ")]
+    assert first[0] == f"episode 1 · step 0/150 · success at step {success_at}"  # known from the start
+    assert len(first) == success_at + 1 and headers[len(first)] == "episode 2 · step 0/150 · failure"
+    # The outcome is coloured: green on a success, red on a failure, in the band's first row.
+    height = 256 * 48 // 64  # the 48 x 64 render, scaled up to 256 wide; the band below
+
+    def green(frame):  # the header row's green pixels
+        pixels = frame[height : height + 20].reshape(-1, 3).astype(int)
+        return int(((pixels[:, 1] > 150) & (pixels[:, 0] < 150)).sum())
+
+    assert green(recorder.frames[0]) > 20 and green(recorder.frames[-1]) == 0
+    path = recorder.save(tmp_path / "two.gif")
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(recorder.frames)
 
 
 def test_mp4_frames_are_piped_to_ffmpeg(env, tmp_path, monkeypatch):
@@ -115,7 +150,7 @@ def test_nothing_is_rendered_without_a_recorder(env, monkeypatch):
     monkeypatch.setattr(base, "render", lambda: renders.append(1))
     env.reset(seed=2)
     run_calls(env, CALLS[:1])
-    assert renders == [] and recorder.frames == [] and base.low_level_observer is None
+    assert renders == [] and len(recorder.frames) == 0 and base.low_level_observer is None
     with pytest.raises(ValueError, match="no frames recorded"):
         recorder.save("video.gif")
 
@@ -169,3 +204,19 @@ def test_check_video_path(monkeypatch, tmp_path):
 )
 def test_commands_in_words(command, words):
     assert describe_command(command) == words
+
+
+def test_the_workspace_camera_frames_the_table_top(env):
+    """The default camera is a task camera close on the table: the cube is large in its frames."""
+    base = env.unwrapped
+    defaults = inspect.signature(type(base).__init__).parameters
+    assert defaults["render_camera"].default == "workspace" and defaults["render_size"].default == (480, 640)
+    env.reset(seed=0)
+    sim = base.sim_env.sim
+
+    def cube_pixels(camera):  # the red cube's pixels in a 240 x 320 render
+        frame = sim.render(width=320, height=240, camera_name=camera).astype(int)
+        return int(((frame[..., 0] > frame[..., 1] + 50) & (frame[..., 0] > frame[..., 2] + 50)).sum())
+
+    workspace, frontview = cube_pixels("workspace"), cube_pixels("frontview")
+    assert workspace > 100 and workspace > 2 * frontview  # 150 against 60 at this reset

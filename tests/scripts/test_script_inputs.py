@@ -1,0 +1,82 @@
+"""Every script and example answers bad input as the command-line tools do, and keeps robosuite quiet."""
+
+from __future__ import annotations
+
+import logging
+import runpy
+import sys
+from pathlib import Path
+
+import pytest
+
+from hytl_envs.console import ROBOSUITE_LOGGER, quiet_robosuite
+
+ROOT = Path(__file__).resolve().parents[2]
+#: A bad command line for each script and example, and what its one-line error says.
+BAD_INPUT = {
+    "scripts/scripted_demo.py": (["--tasks", "HyTL-Lfit-v0"], "unknown env id 'HyTL-Lfit-v0'; valid ids: HyTL-Lift-v0"),
+    "scripts/ltl_demo.py": (["--trace", "nut_grasped", "nut_reachd"], "nut_reachd is not a proposition of the formula"),
+    "scripts/bench_env.py": (["--steps", "0"], "argument --steps: expected a positive integer, got 0"),
+    "scripts/bench_learning.py": (["--algos", "hytll"], "argument --algos: invalid choice: 'hytll'"),
+    "scripts/bench_physics.py": (["--task", "Lfit"], "--task 'Lfit' is not a robosuite task; tasks: Door"),
+    "scripts/bench_predict.py": (["--calls", "many"], "argument --calls: expected a positive integer, got 'many'"),
+    "scripts/bench_train.py": (["--rounds", "-1"], "argument --rounds: expected a positive integer, got -1"),
+    "scripts/profile_train.py": (["--env", "Lift"], "unknown env id 'Lift'"),
+    "examples/gymnasium_vector_loop.py": (["--env", "HyTL-Lfit-v0"], "unknown env id 'HyTL-Lfit-v0'"),
+    "examples/sb3_ppo.py": (["--steps", "0"], "argument --steps: expected a positive integer, got 0"),
+    "examples/sb3_contrib_tqc.py": (["--bogus"], "unrecognized arguments: --bogus"),
+}  # fmt: skip
+
+
+def _run(script: str, argv: list[str], monkeypatch: pytest.MonkeyPatch) -> int | str | None:
+    monkeypatch.setattr(sys, "argv", [str(ROOT / script), *argv])
+    monkeypatch.syspath_prepend(str((ROOT / script).parent))
+    with pytest.raises(SystemExit) as exit_info:
+        runpy.run_path(str(ROOT / script), run_name="__main__")
+    return exit_info.value.code
+
+
+def test_every_script_and_example_has_a_bad_input_case() -> None:
+    files = {
+        str(path.relative_to(ROOT))
+        for folder in ("scripts", "examples")
+        for path in (ROOT / folder).glob("*.py")
+    }
+    assert files == set(BAD_INPUT)
+
+
+@pytest.mark.parametrize("script", sorted(BAD_INPUT))
+def test_bad_input_is_one_line_and_exit_status_2(
+    script: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv, message = BAD_INPUT[script]
+    assert _run(script, argv, monkeypatch) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith("error: ") and captured.err.count("\n") == 1, captured.err
+    assert message in captured.err and "Traceback" not in captured.err + captured.out
+
+
+def test_a_malformed_formula_shows_the_caret(monkeypatch: pytest.MonkeyPatch, capsys) -> None:
+    assert _run("scripts/ltl_demo.py", ["--formula", "F(a & b"], monkeypatch) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["error: argument --formula: the '(' at position 1 is never closed: expected ')' before "
+                     "the end of the formula", "  F(a & b", "   ^"]  # fmt: skip
+
+
+def test_scripts_keep_robosuite_quiet_unless_verbose(monkeypatch: pytest.MonkeyPatch, capfd) -> None:
+    """The vector-loop example builds a real env: robosuite's INFO line shows only with --verbose."""
+    logger = logging.getLogger(ROBOSUITE_LOGGER)
+    script = str(ROOT / "examples" / "gymnasium_vector_loop.py")
+    try:
+        for verbose in (False, True):
+            quiet_robosuite(verbose=True)  # as in a fresh process: nothing filtered yet
+            monkeypatch.setattr(
+                sys, "argv", [script, "--envs", "1", "--calls", "1", *(["--verbose"] * verbose)]
+            )
+            runpy.run_path(script, run_name="__main__")
+            output = "".join(capfd.readouterr())
+            assert ("[robosuite INFO]" in output) is verbose, output
+            assert "low_level_steps" in output  # the example ran
+            assert any(True for _ in logger.filters) is not verbose
+    finally:
+        quiet_robosuite(verbose=False)
