@@ -11,7 +11,7 @@ import gymnasium
 
 def test_import_hytl_envs_pulls_no_heavy_dependency() -> None:
     code = (
-        "import json, sys; import hytl_envs, hytl_envs.ltl, hytl_envs.env, hytl_envs.primitives, "
+        "import json, sys; import hytl_envs, hytl_envs.console, hytl_envs.ltl, hytl_envs.env, hytl_envs.primitives, "
         "hytl_envs.registration, hytl_envs.scripted, hytl_envs.simulation, hytl_envs.tasks, hytl_envs.wrappers; "
         "heavy = ('torch', 'stable_baselines3', 'robosuite', 'mujoco', 'numba', 'hytl_sb3'); "
         "print(json.dumps(sorted(m for m in heavy if m in sys.modules)))"

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from hytl_envs.console import ROBOSUITE_LOGGER, quiet_robosuite
+from hytl_envs.console import ROBOSUITE_LOGGER, quiet_robosuite, robosuite_is_quiet
 
 ROOT = Path(__file__).resolve().parents[2]
 #: A bad command line for each script and example, and what its one-line error says.
@@ -64,19 +64,19 @@ def test_a_malformed_formula_shows_the_caret(monkeypatch: pytest.MonkeyPatch, ca
 
 
 def test_scripts_keep_robosuite_quiet_unless_verbose(monkeypatch: pytest.MonkeyPatch, capfd) -> None:
-    """The vector-loop example builds a real env: robosuite's INFO line shows only with --verbose."""
-    logger = logging.getLogger(ROBOSUITE_LOGGER)
+    """The vector-loop example builds a real env: robosuite's INFO line never reaches its handler."""
     script = str(ROOT / "examples" / "gymnasium_vector_loop.py")
     try:
-        for verbose in (False, True):
-            quiet_robosuite(verbose=True)  # as in a fresh process: nothing filtered yet
-            monkeypatch.setattr(
-                sys, "argv", [script, "--envs", "1", "--calls", "1", *(["--verbose"] * verbose)]
-            )
-            runpy.run_path(script, run_name="__main__")
-            output = "".join(capfd.readouterr())
-            assert ("[robosuite INFO]" in output) is verbose, output
-            assert "low_level_steps" in output  # the example ran
-            assert any(True for _ in logger.filters) is not verbose
+        quiet_robosuite(verbose=True)  # as in a fresh process: nothing filtered yet
+        monkeypatch.setattr(sys, "argv", [script, "--envs", "1", "--calls", "1"])
+        runpy.run_path(script, run_name="__main__")
+        output = "".join(capfd.readouterr())
+        assert "low_level_steps" in output  # the example ran, and built its env
+        assert "[robosuite" not in output and "Logging error" not in output, output
+        assert robosuite_is_quiet()
+        monkeypatch.setattr(sys, "argv", [script, "--envs", "1", "--calls", "1", "--verbose"])
+        monkeypatch.setattr(logging.getLogger(ROBOSUITE_LOGGER), "handlers", [])  # no stale stream
+        runpy.run_path(script, run_name="__main__")
+        assert not robosuite_is_quiet()  # --verbose lets them through
     finally:
         quiet_robosuite(verbose=False)
