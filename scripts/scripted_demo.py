@@ -63,7 +63,7 @@ def run(task: str, seeds: range, ltl: str | None, video: Path | None) -> tuple[f
     if recorder is not None:
         recorder.detach()
         recorder.save(video, fps=env.metadata["render_fps"])
-        print(f"  {len(recorder.frames)} frames written to {video}")
+        print(f"  {len(recorder.frames)} frames written to {video} ({video.stat().st_size / 1e6:.1f} MB)")
     env.close()
     mean_steps = float(np.mean(steps)) if steps else float("nan")
     return float(np.mean(successes)), mean_steps, float(np.mean(rewards)), elapsed

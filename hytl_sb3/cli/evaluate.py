@@ -148,7 +148,8 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     )
     if recorder is not None:
         recorder.save(args.video, fps=10)
-        print(f"wrote {args.video} ({len(recorder.frames)} frames at 10 fps)")
+        megabytes = args.video.stat().st_size / 1e6
+        print(f"wrote {args.video} ({len(recorder.frames)} frames at 10 fps, {megabytes:.1f} MB)")
 
     print(f"{preset.name} on {options.env} ({path}), {args.episodes} episodes from seed {seed}:")
     for key in (
