@@ -47,7 +47,8 @@ the captions stay readable. A recorder records until :meth:`VideoRecorder.detach
 of the ``with`` block); an env has at most one recorder attached at a time. Without one the
 env renders nothing and the primitive loop pays one ``None`` check per low-level step.
 
-Sizes at 480 × 640: a 150-step episode is about 2.5 MB as a GIF and a few hundred kB as an MP4.
+Sizes at 480 × 640 (the scripted Stack, two 150-step episodes): about 0.7 MB an episode as a
+GIF, 0.2 MB as an MP4 (a 256 × 256 ``frontview`` GIF was 6.5 MB an episode).
 Only numpy and Pillow are needed (and the ``ffmpeg`` program for MP4).
 """
 
@@ -243,8 +244,8 @@ class VideoRecorder:
 
         ``fps`` is the frame rate; the env's control frequency (``env.metadata["render_fps"]``,
         10 Hz by default) plays the episode in real time. A GIF has one palette for every frame
-        and no dithering, so that what does not move compresses (about 2.5 MB a 150-step episode
-        at 480 × 640); an MP4 (H.264) is several times smaller.
+        and no dithering, so that what does not move compresses (about 0.7 MB a 150-step episode
+        at 480 × 640); an MP4 (H.264) is about 0.2 MB.
 
         :raises ValueError: as :func:`check_video_path` does, or when no frame was recorded.
         """
