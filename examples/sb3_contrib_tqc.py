@@ -12,13 +12,12 @@ default of one thread per core made TQC 18× slower (0.9 against 16.1 steps/s on
 
 from __future__ import annotations
 
-import argparse
-
 import gymnasium
 import torch
 from sb3_contrib import TQC
 
 import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.console import ScriptParser, env_id, positive_int, quiet_robosuite
 
 
 def main(
@@ -33,9 +32,13 @@ def main(
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=1000, help="primitive calls")
-    parser.add_argument("--env", default="HyTL-Lift-Flat-v0")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1, as hytl-train)")
+    parser = ScriptParser(description=__doc__.splitlines()[0])  # a bad argument: one line, exit 2
+    parser.add_argument("--steps", type=positive_int, default=1000, help="primitive calls")
+    parser.add_argument("--env", type=env_id, default="HyTL-Lift-Flat-v0")
+    parser.add_argument(
+        "--threads", type=positive_int, default=1, help="torch threads (default 1, as hytl-train)"
+    )
+    parser.add_verbose()
     arguments = parser.parse_args()
+    quiet_robosuite(verbose=arguments.verbose)  # robosuite's warnings and INFO lines off the console
     main(arguments.steps, arguments.env, threads=arguments.threads)
