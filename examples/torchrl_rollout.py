@@ -12,17 +12,18 @@ One torch thread, as ``hytl-train`` (small networks on a shared CPU).
 
 from __future__ import annotations
 
-import argparse
-
-import torch
-from torchrl.data import Unbounded
-from torchrl.envs import GymEnv, check_env_specs
-from torchrl.envs.libs.gym import default_info_dict_reader
-
 import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.console import ScriptParser, env_id, positive_int, quiet_robosuite
 
 
 def main(calls: int = 20, env_id: str = "HyTL-Lift-Flat-v0", threads: int = 1) -> dict[str, float]:
+    # torchrl is an extra (pip install -e ".[torchrl]"): imported here, so --help and a bad
+    # argument answer without it.
+    import torch
+    from torchrl.data import Unbounded
+    from torchrl.envs import GymEnv, check_env_specs
+    from torchrl.envs.libs.gym import default_info_dict_reader
+
     torch.set_num_threads(threads)
     env = GymEnv(env_id)
     reader = default_info_dict_reader(
@@ -45,9 +46,13 @@ def main(calls: int = 20, env_id: str = "HyTL-Lift-Flat-v0", threads: int = 1) -
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--calls", type=int, default=20, help="primitive calls")
-    parser.add_argument("--env", default="HyTL-Lift-Flat-v0")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1, as hytl-train)")
+    parser = ScriptParser(description=__doc__.splitlines()[0])  # a bad argument: one line, exit 2
+    parser.add_argument("--calls", type=positive_int, default=20, help="primitive calls")
+    parser.add_argument("--env", type=env_id, default="HyTL-Lift-Flat-v0")
+    parser.add_argument(
+        "--threads", type=positive_int, default=1, help="torch threads (default 1, as hytl-train)"
+    )
+    parser.add_verbose()
     arguments = parser.parse_args()
+    quiet_robosuite(verbose=arguments.verbose)
     main(arguments.calls, arguments.env, arguments.threads)

@@ -10,10 +10,11 @@ run in order) and draws one panel per key, one line per run. Used for the learne
 
 from __future__ import annotations
 
-import argparse
 import csv
 import sys
 from pathlib import Path
+
+from hytl_envs.console import ScriptParser
 
 DEFAULT_KEYS = (
     "train/entropy_discrete",
@@ -43,7 +44,7 @@ def read_log(run_dir: Path, keys: tuple[str, ...]) -> dict[str, tuple[list[float
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = ScriptParser(description=__doc__.splitlines()[0])  # a bad argument: one line, exit 2
     parser.add_argument("runs", nargs="+", type=Path, help="run folders")
     parser.add_argument("--labels", nargs="+", help="one legend label per run (default: folder names)")
     parser.add_argument("--keys", nargs="+", default=list(DEFAULT_KEYS), help="logged keys, one panel each")

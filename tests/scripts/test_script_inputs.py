@@ -25,6 +25,8 @@ BAD_INPUT = {
     "examples/gymnasium_vector_loop.py": (["--env", "HyTL-Lfit-v0"], "unknown env id 'HyTL-Lfit-v0'"),
     "examples/sb3_ppo.py": (["--steps", "0"], "argument --steps: expected a positive integer, got 0"),
     "examples/sb3_contrib_tqc.py": (["--bogus"], "unrecognized arguments: --bogus"),
+    "examples/torchrl_rollout.py": (["--env", "HyTL-Lift-Flat-v9"], "unknown env id 'HyTL-Lift-Flat-v9'"),
+    "scripts/plot_train_logs.py": (["run", "--labels", "a", "b", "--out", "f.png"], "2 labels for 1 runs"),
 }  # fmt: skip
 
 
