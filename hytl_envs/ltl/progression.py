@@ -109,16 +109,61 @@ def _combine(
 ) -> Formula:
     """The ``op`` node (``&`` or ``|``) of the operands in ``unique``, less its ``identity``
     element and less each operand for which ``redundant(operand, other)`` holds for another
-    operand still kept."""
+    operand still kept.
+
+    ``redundant`` is :func:`implies` (either way round), which can only hold between two
+    constant-free formulas that share a proposition (see :func:`_constant_free_propositions`);
+    so each operand is tested against the operands that share one of its propositions (and
+    against those with a constant inside), not against all of them. On a conjunction of n
+    independent subtasks that is n tests instead of n², with the same result.
+    """
     unique.discard(identity)
     kept = sorted(unique, key=canonical_key)
-    # Drop one operand at a time so that of two equivalent operands one always survives.
-    for operand in list(kept):
-        if any(other is not operand and redundant(operand, other) for other in kept):
-            kept.remove(operand)
+    propositions = [_constant_free_propositions(operand) for operand in kept]
+    sharing: dict[str, list[int]] = {}
+    unindexed: list[int] = []  # operands with a constant inside: tested against every operand
+    for index, names in enumerate(propositions):
+        if names is None:
+            unindexed.append(index)
+        else:
+            for name in names:
+                sharing.setdefault(name, []).append(index)
+    alive = [True] * len(kept)
+    # Drop one operand at a time, in canonical order, so that of two equivalent operands one
+    # always survives.
+    for index, operand in enumerate(kept):
+        names = propositions[index]
+        if names is None:
+            others: Iterable[int] = range(len(kept))
+        else:
+            others = {other for name in names for other in sharing[name]}.union(unindexed)
+        if any(other != index and alive[other] and redundant(operand, kept[other]) for other in others):
+            alive[index] = False
+    kept = [operand for operand, keep in zip(kept, alive, strict=True) if keep]
     if not kept:
         return identity
     return kept[0] if len(kept) == 1 else Formula(op, tuple(kept))
+
+
+@lru_cache(maxsize=65536)
+def _constant_free_propositions(formula: Formula) -> frozenset[str] | None:
+    """The propositions of ``formula``, or ``None`` when ``true`` or ``false`` occurs in it.
+
+    :func:`implies` holds between two constant-free formulas only if they share a proposition:
+    each of its rules either compares equal formulas or recurses into an operand of one side,
+    and an operand of a constant-free formula is itself constant-free, never a constant.
+    """
+    if formula.op in (TRUE_OP, FALSE_OP):
+        return None
+    if formula.op == PROP_OP:
+        return frozenset((formula.name,))  # type: ignore[arg-type]
+    names: set[str] = set()
+    for arg in formula.args:
+        found = _constant_free_propositions(arg)
+        if found is None:
+            return None
+        names |= found
+    return frozenset(names)
 
 
 @lru_cache(maxsize=65536)

@@ -399,3 +399,41 @@ def test_sequence_formulas_never_grow(steps: list[str], trace) -> None:
 def test_decoding_deep_token_sequences_is_a_value_error() -> None:
     with pytest.raises(ValueError, match=f"deeper than {MAX_DEPTH}"):
         Vocabulary(["a"]).decode([3] * 3000 + [9])
+
+
+# -- absorption stays near-linear ---------------------------------------------------------------------------
+def _conjunction_of_subtasks(count: int) -> Formula:
+    return And(*(Eventually(And(Prop(f"p{i}"), Eventually(Prop(f"q{i}")))) for i in range(count)))
+
+
+@pytest.mark.parametrize("count", [50, 400])
+def test_absorption_tests_only_operands_that_share_a_proposition(count: int, monkeypatch) -> None:
+    import hytl_envs.ltl.progression as progression
+
+    calls = 0
+    implies = progression.implies.__wrapped__
+
+    def counted(premise: Formula, conclusion: Formula) -> bool:
+        nonlocal calls
+        calls += 1
+        return implies(premise, conclusion)
+
+    monkeypatch.setattr(progression, "implies", counted)
+    formula = _conjunction_of_subtasks(count)
+    labels = {f"p{i}" for i in range(0, count, 2)}
+    progressed = progress(formula, labels)
+    # Each subtask is tested against itself only (a handful of implies calls), never the others.
+    assert calls <= 12 * count
+    expected = [f"F q{i}" if i % 2 == 0 else f"F(p{i} & F q{i})" for i in range(count)]
+    assert progressed == And(*(parse(text) for text in expected))
+
+
+def test_absorption_still_compares_operands_with_a_constant_inside() -> None:
+    from hytl_envs.ltl.progression import make_and, make_or
+
+    # Unsimplified operands (a constant inside) share no proposition and are still absorbed.
+    assert make_or([And(FALSE, Prop("a")), Prop("b")]) == Prop("b")
+    assert make_and([Or(TRUE, Prop("a")), Prop("b")]) == Prop("b")
+    # Operands sharing a proposition with others: the absorptions of the simplification rules.
+    assert make_and([parse("F b"), parse("F(a & F b)"), parse("F c")]) == parse("F(a & F b) & F c")
+    assert make_or([parse("F b"), parse("F(a & F b)"), parse("c")]) == parse("c | F b")
