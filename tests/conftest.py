@@ -29,7 +29,7 @@ import pytest
 import torch as th
 from gymnasium import spaces
 
-from hytl_envs.env import OBJECT_STATE, ROBOT_STATE_DIM, STATE_BOUND, HyTLEnv
+from hytl_envs.env import EEF_POS, OBJECT_STATE, ROBOT_STATE_DIM, STATE_BOUND, HyTLEnv
 from hytl_envs.ltl import TRUE, Vocabulary, parse, progress
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES
 from hytl_envs.tasks import TaskSpec
@@ -94,7 +94,8 @@ class FakeHyTLEnv(HyTLEnv):
         self._state[OBJECT_STATE] = self.np_random.uniform(-0.8, 0.8)
         self.formula = parse("F a" if self.np_random.integers(2) else "F b")
         self._progressed = self.formula
-        return self._observe(), {"labels": set(), "ltl": str(self.formula), "is_success": False}
+        info = {"labels": set(), "ltl": str(self.formula), "is_success": False, "eef_pos": self._eef_pos()}
+        return self._observe(), info
 
     def step(
         self, action: tuple[int, np.ndarray]
@@ -108,14 +109,22 @@ class FakeHyTLEnv(HyTLEnv):
         r_phi = self.reward_phi if success else 0.0
         info = {
             "r_env": r_env,
+            "r_aff": 0.0,
             "r_phi": r_phi,
+            "affordance": 1.0,
             "labels": labels,
             "ltl": str(self._progressed),
             "primitive": name,
+            "primitive_reached": True,
             "low_level_steps": LOW_LEVEL_STEPS[name],
+            "episode_low_level_steps": LOW_LEVEL_STEPS[name],  # one call per episode
             "is_success": success,
+            "eef_pos": self._eef_pos(),
         }
         return self._observe(), r_env + r_phi, True, False, info
+
+    def _eef_pos(self) -> np.ndarray:
+        return self._state[EEF_POS].astype(np.float64)
 
     def _observe(self) -> dict[str, np.ndarray]:
         return {"state": self._state.copy(), "ltl": self.vocabulary.encode(self._progressed, self.max_len)}

@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from tqdm.auto import tqdm
 
 from hytl_sb3.runs.checkpoints import save_checkpoint
-from hytl_sb3.runs.evaluation import evaluate
+from hytl_sb3.runs.evaluation import evaluate, step_count
 from hytl_sb3.runs.folder import Checkpoint, RunFolder
 from hytl_sb3.runs.options import RunOptions
 
@@ -93,11 +93,11 @@ class LowLevelStepCounter(BaseCallback):
             dones = [False] * len(infos)
         self.primitive_calls += len(infos)
         for info, done in zip(infos, dones, strict=False):
-            self.low_level_steps += int(info.get("low_level_steps", 1))
+            self.low_level_steps += step_count(info, "low_level_steps")
             if done:
                 self.episodes += 1
                 self.recent_successes.append(bool(info.get("is_success", False)))
-                self.recent_lengths.append(int(info.get("episode_low_level_steps", 0)))
+                self.recent_lengths.append(step_count(info, "episode_low_level_steps"))
                 self._mean_length = float(np.mean(self.recent_lengths))
         self.logger.record("time/low_level_steps", self.low_level_steps)
         self.logger.record("time/primitive_calls", self.primitive_calls)

@@ -26,6 +26,7 @@ import math
 import os
 import pickle
 import shutil
+import zipfile
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -36,14 +37,13 @@ import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.save_util import recursive_getattr
 from stable_baselines3.common.utils import get_device
 
 from hytl_sb3.runs.folder import Checkpoint, RunError, RunFolder, read_json_table, write_json_atomic
 
 #: Tag written into every checkpoint's state.json.
 CHECKPOINT_FORMAT = "hytl-checkpoint/2"
-#: The format of earlier versions, which stored pickled objects (never read).
-PICKLED_FORMATS = ("hytl-checkpoint/1",)
 #: The model attributes a checkpoint restores (counters and schedules; everything else comes
 #: from the run's configuration).
 TRAINING_STATE = (
@@ -119,7 +119,7 @@ def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
     try:
         with np.load(path, allow_pickle=False) as archive:
             stored = {name: archive[name] for name in archive.files}
-    except (OSError, ValueError, EOFError) as error:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise CheckpointError(f"{path} is not a replay buffer archive: {error}") from error
     meta = stored.pop("__meta__", None)
     targets = _buffer_arrays(buffer)
@@ -161,29 +161,92 @@ def save_weights(model: BaseAlgorithm, path: str | Path) -> None:
     th.save({"parameters": model.get_parameters(), "variables": variables}, path)
 
 
+#: What ``torch.load(..., weights_only=True)`` raises on bytes that are not a weights file
+#: (measured on truncated, empty, flipped, foreign and crafted files): damage, not a bug.
+_UNREADABLE_WEIGHTS = (pickle.UnpicklingError, RuntimeError, EOFError, KeyError, ValueError, OSError)
+
+
 def load_weights(model: BaseAlgorithm, path: str | Path) -> None:
     """Copy weights written by :func:`save_weights` into ``model`` (nothing is unpickled).
+
+    Only reading the file and checking that what it holds fits the model can fail as damage;
+    copying checked tensors in is SB3's and torch's code, and what it raises propagates as is.
 
     :raises CheckpointError: if the file is not such a file or does not fit the model.
     """
     try:
         payload = th.load(path, map_location=get_device(model.device), weights_only=True)
-        model.set_parameters(payload["parameters"], exact_match=True, device=model.device)
-        with th.no_grad():
-            for name, tensor in _variables(model).items():
-                tensor.copy_(payload["variables"][name])
-    except (
-        pickle.UnpicklingError,
-        RuntimeError,
-        ValueError,
-        KeyError,
-        TypeError,
-        AttributeError,
-        EOFError,
-        OSError,
-    ) as error:
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise CheckpointError(f"{path} does not hold this model's weights: {message}") from error
+    except _UNREADABLE_WEIGHTS as error:
+        raise CheckpointError(f"{path} does not hold this model's weights: {_first_line(error)}") from error
+    problem = _misfit(model, payload)
+    if problem is not None:
+        raise CheckpointError(f"{path} does not hold this model's weights: {problem}")
+    model.set_parameters(payload["parameters"], exact_match=True, device=model.device)
+    with th.no_grad():
+        for name, tensor in _variables(model).items():
+            tensor.copy_(payload["variables"][name])
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _misfit(model: BaseAlgorithm, payload: Any) -> str | None:
+    """What in a loaded weights file does not fit ``model`` (``None``: it fits).
+
+    The checks are those under which ``set_parameters`` and ``Tensor.copy_`` cannot refuse the
+    file: the same modules and optimizers, each module's tensors by name and shape, each
+    optimizer's parameter groups and state by size, the same loose tensors by shape.
+    """
+    if not isinstance(payload, dict) or set(payload) != {"parameters", "variables"}:
+        return "not a table of parameters and variables"
+    parameters, variables = payload["parameters"], payload["variables"]
+    if not isinstance(parameters, dict) or not isinstance(variables, dict):
+        return "its parameters and variables are not tables"
+    expected = model.get_parameters()
+    if set(parameters) != set(expected):
+        return f"it holds {sorted(map(str, parameters))}, the model {sorted(expected)}"
+    for name, own in expected.items():
+        is_optimizer = isinstance(recursive_getattr(model, name), th.optim.Optimizer)
+        problem = (_optimizer_misfit if is_optimizer else _module_misfit)(own, parameters[name])
+        if problem is not None:
+            return f"{name}: {problem}"
+    own_variables = _variables(model)
+    if set(variables) != set(own_variables):
+        return f"its variables are {sorted(map(str, variables))}, the model's {sorted(own_variables)}"
+    for name, tensor in own_variables.items():
+        if not isinstance(variables[name], th.Tensor) or variables[name].shape != tensor.shape:
+            return f"{name} is not a tensor of shape {list(tensor.shape)}"
+    return None
+
+
+def _module_misfit(own: dict[str, th.Tensor], stored: Any) -> str | None:
+    if not isinstance(stored, dict) or set(stored) != set(own):
+        return "other tensors than the model's"
+    for key, tensor in own.items():
+        if not isinstance(stored[key], th.Tensor) or stored[key].shape != tensor.shape:
+            return f"{key} is not a tensor of shape {list(tensor.shape)}"
+    return None
+
+
+def _optimizer_misfit(own: dict[str, Any], stored: Any) -> str | None:
+    if not isinstance(stored, dict) or set(stored) != {"state", "param_groups"}:
+        return "not an optimizer's state"
+    groups, state = stored["param_groups"], stored["state"]
+    if not isinstance(groups, list) or not all(
+        isinstance(group, dict) and isinstance(group.get("params"), list) for group in groups
+    ):
+        return "its parameter groups are not a list of tables with params"
+    sizes = [len(group["params"]) for group in own["param_groups"]]
+    if [len(group["params"]) for group in groups] != sizes:
+        return f"parameter groups of {sizes} parameters expected"
+    known = {index for group in groups for index in group["params"]}
+    if not isinstance(state, dict) or not set(state) <= known:
+        return "its state is not one table per parameter"
+    if not all(isinstance(entry, dict) for entry in state.values()):
+        return "its state is not one table per parameter"
+    return None
 
 
 def training_state(model: BaseAlgorithm) -> dict[str, Any]:
@@ -303,12 +366,6 @@ def validate_checkpoint(folder: str | Path, run_id: str | None = None) -> dict[s
         raise CheckpointError(f"{checkpoint.path} is not a checkpoint: it has no state.json")
     state = read_json_table(checkpoint.state, CheckpointError)
     found = state.get("format")
-    if found in PICKLED_FORMATS:
-        raise CheckpointError(
-            f"{checkpoint.path} was written by an earlier version of hytl (format {found!r}), whose "
-            "checkpoints need unpickling, which runs code from the file; this version does not read "
-            "them. If you trust the file, load its model.zip with HybridSAC.load yourself"
-        )
     if found != CHECKPOINT_FORMAT:
         raise CheckpointError(
             f"{checkpoint.path} is a foreign checkpoint: format {found!r}, expected {CHECKPOINT_FORMAT!r}"
@@ -398,16 +455,6 @@ def newest_intact(
     if not reasons:
         raise CheckpointError(f"{str(run.path)!r} has no checkpoint")
     raise CheckpointError(f"{run} has no intact checkpoint ({'; '.join(reasons)})")
-
-
-def latest_checkpoint(run: RunFolder | str | Path, run_id: str | None = None) -> Checkpoint:
-    """The newest intact checkpoint of a run (see :func:`newest_intact`)."""
-    return newest_intact(run, run_id)[0]
-
-
-def read_state(checkpoint: Checkpoint | str | Path) -> dict[str, Any]:
-    """The counters and schedules saved with a checkpoint (checked by :func:`validate_checkpoint`)."""
-    return validate_checkpoint(checkpoint.path if isinstance(checkpoint, Checkpoint) else checkpoint)
 
 
 def load_checkpoint(

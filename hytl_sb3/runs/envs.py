@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import inspect
 import logging
 import signal
 import typing
@@ -10,6 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 import gymnasium
+from gymnasium.envs.registration import load_env_creator
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
@@ -65,12 +67,37 @@ def _make_flat_env(
     )
 
 
-def _probe(env_id: str, env_kwargs: dict[str, Any] | None) -> None:
+def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> None:
+    """Refuse an env kwarg that the task's constructor does not take, naming the ones it does.
+
+    Checked against the constructor's signature rather than by catching ``TypeError``, which a
+    bug inside the constructor raises too.
+
+    :raises RunError: naming the unknown kwargs
+    """
+    creator = load_env_creator(gymnasium.spec(env_id).entry_point)
+    parameters = inspect.signature(creator).parameters.values()
+    if any(parameter.kind is inspect.Parameter.VAR_KEYWORD for parameter in parameters):
+        return
+    accepted = [
+        parameter.name
+        for parameter in parameters
+        if parameter.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    ]
+    unknown = sorted(set(env_kwargs) - set(accepted))
+    if unknown:
+        raise RunError(
+            f"cannot make {env_id} with env kwargs {env_kwargs}: it takes no {', '.join(unknown)}; "
+            f"valid: {', '.join(accepted)}"
+        )
+
+
+def _probe(env_id: str, env_kwargs: dict[str, Any]) -> None:
     """Build the env once in this process, so that its error is raised here."""
     try:
-        gymnasium.make(env_id, **dict(env_kwargs or {})).close()
-    except (ValueError, TypeError) as error:
-        raise RunError(f"cannot make {env_id} with env kwargs {env_kwargs or {}}: {error}") from error
+        gymnasium.make(env_id, **env_kwargs).close()
+    except ValueError as error:
+        raise RunError(f"cannot make {env_id} with env kwargs {env_kwargs}: {error}") from error
 
 
 def make_vec_env(
@@ -85,17 +112,20 @@ def make_vec_env(
 
     :param env_id: a registered HyTL id (anything else is refused before Gymnasium sees it)
     :param vec_env: ``"dummy"``, ``"subproc"`` or ``"auto"`` (subprocesses when ``n_envs > 1``)
-    :raises RunError: for an unknown env id or vector env kind
+    :raises RunError: for an unknown env id or vector env kind, an env kwarg the task does not
+        take, or one whose value it refuses (its ``ValueError``)
     """
     check_env_id(env_id)
     if vec_env not in VEC_ENV_KINDS:
         raise RunError(f"unknown --vec-env {vec_env!r}; valid: {', '.join(VEC_ENV_KINDS)}")
+    env_kwargs = dict(env_kwargs or {})
+    check_env_kwargs(env_id, env_kwargs)
     use_subprocesses = vec_env == "subproc" or (vec_env == "auto" and n_envs > 1)
     factory: Callable[[], gymnasium.Env] = functools.partial(
         _make_flat_env,
         env_id,
         preset.primitives,
-        dict(env_kwargs or {}),
+        env_kwargs,
         use_subprocesses,
         robosuite_is_quiet(),
     )
@@ -103,12 +133,14 @@ def make_vec_env(
         env: VecEnv = (
             SubprocVecEnv([factory] * n_envs) if use_subprocesses else DummyVecEnv([factory] * n_envs)
         )
-    except (ValueError, TypeError, EOFError, ConnectionError) as error:
-        # A bad env kwarg (an unknown name, a value the env refuses); in a subprocess the worker
-        # dies and the pipe breaks, so the error is retold from a probe in this process.
-        if use_subprocesses and isinstance(error, EOFError | ConnectionError):
+    except (EOFError, ConnectionError):
+        # A worker died while building its env and the pipe broke: build one here, so that its
+        # error is raised in this process (a refused value as a RunError, a bug as itself).
+        if use_subprocesses:
             _probe(env_id, env_kwargs)
-        raise RunError(f"cannot make {env_id} with env kwargs {env_kwargs or {}}: {error}") from error
+        raise
+    except ValueError as error:  # a value the env refuses (hytl_envs.validation names it)
+        raise RunError(f"cannot make {env_id} with env kwargs {env_kwargs}: {error}") from error
     if seed is not None:
         env.seed(seed)
     return env

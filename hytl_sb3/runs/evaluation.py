@@ -10,12 +10,30 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from hytl_sb3.metrics import compositionality_score, cut_at_success
+
+
+def step_count(info: dict[str, Any], key: str) -> int:
+    """The count ``info[key]`` that a ``hytl_envs`` step reports (``"low_level_steps"``: the
+    primitive's low-level controller steps; ``"episode_low_level_steps"``: the episode's so far).
+
+    A budget counted in low-level steps cannot be kept on an env that does not report them, so
+    a missing key is an error, not a silent count of one per call.
+
+    :raises ValueError: naming the key, when the env's ``info`` lacks it
+    """
+    if key not in info:
+        raise ValueError(
+            f"the env's step info has no {key!r}, which every hytl_envs task reports: low-level steps "
+            f"cannot be counted on this env (its info keys: {sorted(info)})"
+        )
+    return int(info[key])
 
 
 @dataclass
@@ -118,7 +136,7 @@ def evaluate(
         current.rewards.append(float(rewards[0]))
         current.primitives.append(str(info.get("primitive", "?")))
         current.successes.append(bool(info.get("is_success", False)))
-        current.low_level_steps += int(info.get("low_level_steps", 1))
+        current.low_level_steps += step_count(info, "low_level_steps")
         episode_start = dones
         if dones[0]:
             finished.append(current)

@@ -47,10 +47,12 @@ class RunLocked(RunError):
 def read_json_table(path: Path, error: type[RunError] = RunError) -> dict[str, Any]:
     """The JSON object in ``path``.
 
-    :raises error: (a :class:`RunError`) if the file is not JSON or holds something else
+    :raises error: (a :class:`RunError`) if the file is missing, is not JSON or holds something else
     """
     try:
         table = json.loads(path.read_text())
+    except FileNotFoundError as cause:
+        raise error(f"{path} is missing") from cause
     except (json.JSONDecodeError, UnicodeDecodeError) as cause:
         raise error(f"{path} is corrupt: {cause}") from cause
     if not isinstance(table, dict):

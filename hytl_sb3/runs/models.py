@@ -37,17 +37,14 @@ def report_skipped(tool: str) -> OnSkip:
     return report
 
 
-def run_id_of(config: dict[str, Any], run: RunFolder) -> str:
+def run_id_of(config: dict[str, Any]) -> str:
     """The run's id from its ``config.json``.
 
-    :raises RunError: for a run folder of an earlier version (which has none)
+    :raises RunError: if it has none (the folder was not made by ``hytl-train``)
     """
     run_id = config.get("run_id")
     if not isinstance(run_id, str) or not run_id:
-        raise RunError(
-            f"{run} was written by an earlier version of hytl (its config.json has no run_id) and "
-            "its checkpoints need unpickling; this version does not read them"
-        )
+        raise RunError("config.json has no run_id, so hytl-train did not write it")
     return run_id
 
 
@@ -70,7 +67,7 @@ def read_run(
     """
     config = run.read_config()
     try:
-        run_id = run_id_of(config, run)
+        run_id = run_id_of(config)
         options = run_options_of(config)
         if steps is not None:
             options = dataclasses.replace(options, steps=steps)

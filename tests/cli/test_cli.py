@@ -19,7 +19,7 @@ from hytl_sb3.cli import evaluate, explain, plot
 from hytl_sb3.cli.common import UsageError
 from hytl_sb3.cli.train import train
 from hytl_sb3.runs import RunFolder
-from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
+from hytl_sb3.runs.checkpoints import newest_intact
 
 #: A short Lift run of the maple preset.
 LIFT_SHORT = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--steps", "40", "--eval-every", "40"]
@@ -52,7 +52,7 @@ def test_train_writes_the_run_folder(runs: dict[tuple[str, int], Path]) -> None:
     assert config["preset"]["batch_size"] == 32 and config["preset"]["use_waypoints"] is True
     assert {"stable-baselines3", "robosuite", "mujoco", "torch", "hytl"} <= set(config["versions"])
     assert (run / "final_model.zip").is_file()
-    state = read_state(latest_checkpoint(run))
+    state = newest_intact(run)[1]
     assert state["counters"]["low_level_steps"] >= 200
     assert 0 < state["counters"]["primitive_calls"] <= state["counters"]["low_level_steps"]
 
@@ -126,20 +126,20 @@ def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path, tiny: 
             process.kill()
     assert process.returncode == 128 + signal.SIGTERM, stderr
     assert "continue with: hytl-train --resume" in stderr
-    interrupted_state = read_state(latest_checkpoint(out))
+    interrupted_state = newest_intact(out)[1]
     interrupted = interrupted_state["counters"]
     assert 0 < interrupted["low_level_steps"] < 100000
     assert not (out / "final_model.zip").exists()
 
     budget = interrupted["low_level_steps"] + 120
     train(["--resume", str(out), "--steps", str(budget), "--no-progress"])
-    resumed_state = read_state(latest_checkpoint(out))
+    resumed_state = newest_intact(out)[1]
     resumed = resumed_state["counters"]
     # SB3's own step count and the replay buffer continue too (not restarted from zero)
     assert resumed_state["model"]["num_timesteps"] == interrupted_state["model"]["num_timesteps"] + (
         resumed["primitive_calls"] - interrupted["primitive_calls"]
     )
-    with np.load(latest_checkpoint(out).replay_buffer, allow_pickle=False) as buffer:
+    with np.load(newest_intact(out)[0].replay_buffer, allow_pickle=False) as buffer:
         assert len(buffer["rewards"]) == resumed["primitive_calls"]  # no transition lost
     assert resumed["low_level_steps"] >= budget
     assert resumed["primitive_calls"] > interrupted["primitive_calls"]
@@ -197,7 +197,7 @@ def test_explain_writes_the_heatmap(runs: dict[tuple[str, int], Path], tmp_path:
     results = explain.run([str(runs[("hytl", 0)]), "--out", str(out), "--early-checkpoint", early])
     assert set(results) == {"early", "final"}
     assert results["early"]["low_level_steps"] == int(early)
-    final_steps = read_state(latest_checkpoint(runs[("hytl", 0)]))["low_level_steps"]
+    final_steps = newest_intact(runs[("hytl", 0)])[1]["low_level_steps"]
     assert json.loads(out.with_suffix(".json").read_text())["final"]["low_level_steps"] == final_steps
     assert explain.panel_title("final", results["final"]).startswith(f"final model, step {final_steps:,}\n")
     assert results["final"]["tokens"] == ["eventually", "and", "cube_grasped", "eventually", "cube_lifted"]
@@ -314,9 +314,9 @@ def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path, tiny: 
     out = tmp_path / "stack"
     arguments = ["--env", "HyTL-Stack-v0", "--algo", "hytl", "--n-envs", "2", "--vec-env", "subproc"]
     train([*arguments, "--steps", "300", "--out", str(out), "--eval-every", "300", *tiny])
-    assert read_state(latest_checkpoint(out))["counters"]["low_level_steps"] >= 300
+    assert newest_intact(out)[1]["counters"]["low_level_steps"] >= 300
     train(["--resume", str(out), "--steps", "600", "--no-progress"])
-    state = read_state(latest_checkpoint(out))
+    state = newest_intact(out)[1]
     assert state["counters"]["low_level_steps"] >= 600 and state["counters"]["episodes"] >= 2
     assert json.loads((out / "config.json").read_text())["n_envs"] == 2
 

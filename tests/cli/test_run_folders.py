@@ -13,13 +13,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stable_baselines3.common.base_class import BaseAlgorithm
 
 from hytl_sb3.cli import evaluate
 from hytl_sb3.cli.train import main as train_main
 from hytl_sb3.cli.train import train
 from hytl_sb3.hybrid_sac import HybridSAC
 from hytl_sb3.runs import RunFolder
-from hytl_sb3.runs.checkpoints import read_state
+from hytl_sb3.runs.checkpoints import validate_checkpoint
 
 LIFT = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--seed", "0"]
 
@@ -48,7 +49,7 @@ def test_every_checkpoint_holds_every_transition_and_milestones_stay(finished: P
     steps = [int(name.split("_")[1]) for name in names]
     assert any(200 <= step < 260 for step in steps) and steps[-1] >= 400  # a milestone, the final one
     for checkpoint in run.checkpoints():
-        counters = read_state(checkpoint)["counters"]
+        counters = validate_checkpoint(checkpoint.path)["counters"]
         with np.load(checkpoint.replay_buffer, allow_pickle=False) as buffer:
             assert len(buffer["rewards"]) == counters["primitive_calls"], checkpoint.name
     assert json.loads(run.config_file.read_text())["run_id"]
@@ -71,7 +72,7 @@ def test_a_second_writer_exits_at_once_naming_the_holder(
     finally:
         holder.kill()
         holder.wait()
-    assert read_state(RunFolder(finished).checkpoints()[-1])["counters"]["low_level_steps"] < 500
+    assert validate_checkpoint(RunFolder(finished).checkpoints()[-1].path)["counters"]["low_level_steps"] < 500
 
 
 def test_tools_never_read_the_zip_files(finished: Path, tmp_path: Path) -> None:
@@ -115,6 +116,45 @@ def test_a_damaged_newest_checkpoint_is_skipped_and_said(
     assert f"hytl-eval: skipped checkpoint {newest.name}: " in err and "SHA-256" in err
 
 
+def test_a_bug_while_loading_shows_its_traceback_and_no_checkpoint_is_called_damaged(
+    finished: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    run = tmp_path / "intact"
+    shutil.copytree(finished, run)
+    config = (run / "config.json").read_bytes()
+
+    def broken(self, *args, **kwargs):
+        raise AttributeError("injected into set_parameters")
+
+    monkeypatch.setattr(BaseAlgorithm, "set_parameters", broken)
+    for tool, argv in (
+        (evaluate.main, [str(run), "--episodes", "1", "--out", str(tmp_path / "eval")]),
+        (train_main, ["--resume", str(run), "--steps", "800"]),
+    ):
+        # Raised out of the console entry point, which prints it with its traceback (exit status 1).
+        with pytest.raises(AttributeError, match="injected into set_parameters"):
+            tool(argv)
+        err = capsys.readouterr().err
+        assert "skipped checkpoint" not in err and "does not hold" not in err and "error:" not in err
+    assert (run / "config.json").read_bytes() == config
+    assert len(RunFolder(run).checkpoints()) == len(RunFolder(finished).checkpoints())
+
+
+def test_the_console_entry_point_prints_a_bug_with_its_traceback(finished: Path, tmp_path: Path) -> None:
+    code = (
+        "import sys; from stable_baselines3.common.base_class import BaseAlgorithm\n"
+        "def broken(self, *args, **kwargs): raise AttributeError('injected into set_parameters')\n"
+        "BaseAlgorithm.set_parameters = broken\n"
+        "from hytl_sb3.cli.evaluate import main; main(sys.argv[1:])"
+    )
+    argv = [str(finished), "--episodes", "1", "--out", str(tmp_path / "eval")]
+    result = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True)
+    assert result.returncode == 1, result.stderr
+    assert "Traceback (most recent call last)" in result.stderr
+    assert result.stderr.rstrip().endswith("AttributeError: injected into set_parameters")
+    assert "skipped checkpoint" not in result.stderr and "does not hold" not in result.stderr
+
+
 @pytest.mark.parametrize(
     "content,message",
     [
@@ -126,7 +166,7 @@ def test_a_damaged_newest_checkpoint_is_skipped_and_said(
         ),
         (b'{"env_id": "this:HyTL-Lift-v0", "run_id": "x", "algo": "maple", "steps": 10}', "unknown env id"),
         (b'{"env_id": "HyTL-Lift-v0", "run_id": "x", "algo": "maple", "steps": 10}', "no preset table"),
-        (b'{"env_id": "HyTL-Lift-v0", "algo": "maple", "steps": 500}', "earlier version of hytl"),
+        (b'{"env_id": "HyTL-Lift-v0", "algo": "maple", "steps": 500}', "config.json has no run_id"),
     ],
 )
 def test_a_malformed_config_is_one_line_and_left_as_it_was(

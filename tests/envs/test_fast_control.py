@@ -16,8 +16,6 @@ import textwrap
 import numpy as np
 import pytest
 
-pytest.importorskip("robosuite")
-
 from hytl_envs.simulation import FastController
 from hytl_envs.simulation.fast_control import random_osc_actions as random_actions
 

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import gymnasium
+from gymnasium.envs.registration import load_env_creator
 
 
 def test_import_hytl_envs_pulls_no_heavy_dependency() -> None:
@@ -32,19 +33,25 @@ def test_ids_are_registered_on_import() -> None:
     assert hytl_envs.__version__
 
 
-def test_the_registry_reads_the_task_declarations() -> None:
+#: What the registry must hold, written out (not rebuilt from ``TASKS``, which would compare
+#: the registry with itself): the ids, in order, with their entry points and scripted policies.
+REGISTERED = {
+    "HyTL-Lift-v0": ("hytl_envs.tasks.lift:LiftEnv", "LiftPolicy", 5.0),
+    "HyTL-Stack-v0": ("hytl_envs.tasks.stack:StackEnv", "StackPolicy", 7.5),
+    "HyTL-NutAssembly-v0": ("hytl_envs.tasks.nut_assembly:NutAssemblyEnv", "NutAssemblyPolicy", 5.0),
+    "HyTL-Cleanup-v0": ("hytl_envs.tasks.cleanup:CleanupEnv", "CleanupPolicy", 10.0),
+    "HyTL-PegInsertion-v0": ("hytl_envs.tasks.peg_insertion:PegInsertionEnv", "PegInsertionPolicy", 5.0),
+}
+
+
+def test_the_registry_holds_every_task_with_its_entry_point_policy_and_reward() -> None:
     from hytl_envs.registration import ENV_IDS, MAX_TASK_REWARD
     from hytl_envs.scripted import POLICIES
-    from hytl_envs.tasks import TASKS
 
-    assert list(ENV_IDS) == list(MAX_TASK_REWARD) == list(POLICIES) == list(TASKS)
-    assert MAX_TASK_REWARD == {
-        "HyTL-Lift-v0": 5.0,
-        "HyTL-Stack-v0": 7.5,
-        "HyTL-NutAssembly-v0": 5.0,
-        "HyTL-Cleanup-v0": 10.0,
-        "HyTL-PegInsertion-v0": 5.0,
-    }
-    for env_id, task in TASKS.items():
-        assert ENV_IDS[env_id] == task.entry_point
-        assert POLICIES[env_id].__name__ == task.scripted_policy
+    assert list(ENV_IDS) == list(MAX_TASK_REWARD) == list(POLICIES) == list(REGISTERED)
+    for env_id, (entry_point, policy, max_reward) in REGISTERED.items():
+        assert ENV_IDS[env_id] == entry_point
+        assert POLICIES[env_id].__name__ == policy
+        assert MAX_TASK_REWARD[env_id] == max_reward
+        # the entry point resolves to the task's env class, which declares this id
+        assert load_env_creator(entry_point).task.env_id == env_id

@@ -344,14 +344,11 @@ def test_encode_action_requires_its_arguments(env):
     assert index == 4 and params.dtype == np.float32 and not params.any()
 
 
-def test_render_rgb_array():
+def test_render_rgb_array(offscreen_rendering):
+    env = gymnasium.make("HyTL-Lift-v0", render_mode="rgb_array", seed=0, render_size=(64, 80))
     try:
-        env = gymnasium.make("HyTL-Lift-v0", render_mode="rgb_array", seed=0, render_size=(64, 80))
         env.reset(seed=0)
         frame = env.render()
-    except Exception as error:  # no offscreen GL (EGL/OSMesa) on this machine
-        pytest.skip(f"offscreen rendering unavailable: {error}")
-    try:
         assert frame.shape == (64, 80, 3) and frame.dtype == np.uint8
         assert frame.std() > 5  # a scene, not a blank buffer
     finally:

@@ -14,8 +14,6 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-pytest.importorskip("robosuite")
-
 from hytl_envs.ltl import parse
 from hytl_envs.tasks import TASKS
 from hytl_envs.tasks.cleanup import HyTLCleanupTask

@@ -22,14 +22,10 @@ STEP = re.compile(r"step (\d+)/150")
 
 
 @pytest.fixture(scope="module")
-def env():
+def env(offscreen_rendering):
     """HyTL-Lift-v0 rendering small frames, behind FlattenHybridAction."""
-    try:
-        env = gymnasium.make("HyTL-Lift-v0", render_mode="rgb_array", seed=0, render_size=(48, 64))
-        env.reset(seed=0)
-        env.render()
-    except Exception as error:  # no offscreen GL (EGL/OSMesa) on this machine
-        pytest.skip(f"offscreen rendering unavailable: {error}")
+    env = gymnasium.make("HyTL-Lift-v0", render_mode="rgb_array", seed=0, render_size=(48, 64))
+    env.reset(seed=0)
     yield FlattenHybridAction(env)
     env.close()
 

@@ -17,10 +17,8 @@ from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.checkpoints import (
     CheckpointError,
     _content_checksum,
-    latest_checkpoint,
     load_checkpoint,
     newest_intact,
-    read_state,
     remove_staging,
     save_checkpoint,
     sha256,
@@ -74,8 +72,8 @@ def _malicious_pickle(marker: Path) -> bytes:
 def test_round_trip_restores_weights_buffer_and_counters(model: SAC, tmp_path: Path) -> None:
     _save(model, tmp_path, 1000)
     checkpoint = _save(model, tmp_path, 2000)
-    assert latest_checkpoint(tmp_path, RUN_ID) == checkpoint
-    state = read_state(checkpoint)
+    found, state = newest_intact(tmp_path, RUN_ID)
+    assert found == checkpoint
     assert state["run_id"] == RUN_ID and state["model"]["num_timesteps"] == 60
     loaded = _sac(seed=1)
     load_checkpoint(loaded, checkpoint, state)
@@ -126,7 +124,7 @@ def test_a_crafted_pickle_never_runs(model: SAC, tmp_path: Path) -> None:
         (lambda c: _rewrite_state(c, low_level_steps=10**15), "not a count"),
         (lambda c: _rewrite_state(c, counters={"low_level_steps": -4}), "not a count"),
         (lambda c: _rewrite_state(c, model={"_current_progress_remaining": "soon"}), "not a finite number"),
-        (lambda c: _rewrite_state(c, format="hytl-checkpoint/1"), "earlier version of hytl"),
+        (lambda c: _rewrite_state(c, format="hytl-checkpoint/1"), "foreign checkpoint"),
         (lambda c: _rewrite_state(c, format="someone-else"), "foreign checkpoint"),
     ],
 )
@@ -214,7 +212,7 @@ def test_rotation_keeps_the_newest_intact_ones_and_milestones(model: SAC, tmp_pa
 def test_a_missing_or_escaping_pointer_falls_back_to_a_scan(model: SAC, tmp_path: Path) -> None:
     run = RunFolder(tmp_path)
     with pytest.raises(CheckpointError, match="has no checkpoint"):
-        latest_checkpoint(run)
+        newest_intact(run)[0]
     _save(model, tmp_path, 100)
     newest = _save(model, tmp_path, 200)
     for pointer in ('{"checkpoint": "../../elsewhere"}', "{not json", None):
@@ -222,7 +220,7 @@ def test_a_missing_or_escaping_pointer_falls_back_to_a_scan(model: SAC, tmp_path
             run.latest_pointer.unlink()
         else:
             run.latest_pointer.write_text(pointer)
-        assert latest_checkpoint(run, RUN_ID) == newest
+        assert newest_intact(run, RUN_ID)[0] == newest
 
 
 def test_leftovers_of_a_killed_write_are_removed(model: SAC, tmp_path: Path) -> None:
@@ -231,7 +229,7 @@ def test_leftovers_of_a_killed_write_are_removed(model: SAC, tmp_path: Path) -> 
     (run.checkpoints_dir / ".step_000000200.partial").mkdir()
     (tmp_path / ".tmp_final_model.zip").write_bytes(b"half")
     (tmp_path / ".tmp_config.json").write_text("{")
-    assert latest_checkpoint(run).name == "step_000000100"
+    assert newest_intact(run)[0].name == "step_000000100"
     assert len(remove_staging(run)) == 3
     assert sorted(path.name for path in run.checkpoints_dir.iterdir()) == ["latest.json", "step_000000100"]
 
@@ -241,3 +239,68 @@ def test_saving_twice_at_the_same_step_keeps_the_checkpoint(model: SAC, tmp_path
     written = first.weights.stat().st_mtime_ns
     assert _save(model, tmp_path, 300) == first
     assert first.weights.stat().st_mtime_ns == written  # not deleted and rewritten
+
+
+def _foreign_weights(checkpoint, edit) -> None:
+    """Replace a checkpoint's weights by an edited copy of them (checksums recomputed)."""
+    payload = th.load(checkpoint.weights, weights_only=True)
+    edit(payload)
+    th.save(payload, checkpoint.weights)
+    _rewrite_state(checkpoint)
+
+
+@pytest.mark.parametrize(
+    "edit,reason",
+    [
+        (lambda p: p.pop("variables"), "not a table of parameters and variables"),
+        (lambda p: p["parameters"].pop("critic.optimizer"), "it holds"),
+        (lambda p: p["parameters"]["policy"].popitem(), "policy: other tensors than the model's"),
+        (
+            lambda p: p["parameters"]["policy"].update(
+                {k: th.zeros(7) for k in list(p["parameters"]["policy"])[:1]}
+            ),
+            "is not a tensor of shape",
+        ),
+        (lambda p: p["parameters"]["actor.optimizer"]["param_groups"][0]["params"].pop(), "parameter groups"),
+        (lambda p: p["variables"].update(log_ent_coef=th.zeros(3)), "log_ent_coef is not a tensor of shape"),
+        (lambda p: p.update(parameters=[1, 2]), "are not tables"),
+    ],
+)
+def test_weights_that_do_not_fit_are_damage_and_the_older_checkpoint_is_used(
+    model: SAC, tmp_path: Path, edit, reason
+) -> None:
+    older = _save(model, tmp_path, 100)
+    newest = _save(model, tmp_path, 200)
+    _foreign_weights(newest, edit)
+    skipped = []
+    fresh = _sac()
+    found, _ = newest_intact(
+        tmp_path,
+        RUN_ID,
+        on_skip=lambda c, error: skipped.append(str(error)),
+        load=lambda c, state: load_checkpoint(fresh, c, state),
+    )
+    assert found == older
+    assert len(skipped) == 1 and "does not hold this model's weights" in skipped[0] and reason in skipped[0]
+
+
+def test_a_bug_while_loading_propagates_and_no_checkpoint_is_skipped(
+    model: SAC, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _save(model, tmp_path, 100)
+    _save(model, tmp_path, 200)
+
+    def broken(self, *args, **kwargs):
+        raise AttributeError("a bug in set_parameters")
+
+    monkeypatch.setattr(SAC, "set_parameters", broken)
+    skipped = []
+    fresh = _sac()
+    with pytest.raises(AttributeError, match="a bug in set_parameters"):
+        newest_intact(
+            tmp_path,
+            RUN_ID,
+            on_skip=lambda c, error: skipped.append(c.name),
+            load=lambda c, state: load_checkpoint(fresh, c, state),
+        )
+    assert skipped == []

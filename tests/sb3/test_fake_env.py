@@ -22,12 +22,23 @@ def test_fake_env_passes_gymnasium_checker(fake_env_class) -> None:
 
 
 def test_fake_env_has_exactly_the_public_attributes_of_a_real_env(fake_env_class) -> None:
-    pytest.importorskip("robosuite")
     import hytl_envs  # noqa: F401  (registers the ids)
 
     real = gymnasium.make("HyTL-Lift-v0")
     try:
         assert public_attributes(fake_env_class()) == public_attributes(real.unwrapped)
+    finally:
+        real.close()
+
+
+def test_fake_env_reports_the_info_keys_of_a_real_env(fake_env_class) -> None:
+    import hytl_envs  # noqa: F401  (registers the ids)
+
+    real, fake = gymnasium.make("HyTL-Lift-v0").unwrapped, fake_env_class()
+    try:
+        assert set(fake.reset(seed=0)[1]) == set(real.reset(seed=0)[1])
+        release = real.encode_action("release")
+        assert set(fake.step(release)[4]) == set(real.step(release)[4])
     finally:
         real.close()
 

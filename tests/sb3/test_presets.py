@@ -71,16 +71,11 @@ def test_the_r_gcn_reads_the_token_arities_of_the_envs_vocabulary(make_env) -> N
 
 
 def _lift_env():
-    pytest.importorskip("robosuite")
-    hytl_envs = pytest.importorskip("hytl_envs")
-    pytest.importorskip("hytl_envs.wrappers")
     import gymnasium
 
-    del hytl_envs
-    try:
-        return gymnasium.make("HyTL-Lift-v0")
-    except (gymnasium.error.Error, ImportError, ModuleNotFoundError) as error:
-        pytest.skip(f"HyTL-Lift-v0 is not available yet: {error}")
+    import hytl_envs  # noqa: F401  (registers the ids)
+
+    return gymnasium.make("HyTL-Lift-v0")
 
 
 @pytest.mark.parametrize("preset", list(PRESETS))

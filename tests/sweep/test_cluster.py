@@ -22,7 +22,7 @@ from typing import Any
 
 import pytest
 
-from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
+from hytl_sb3.runs.checkpoints import newest_intact
 
 GRID = """
 methods = ["maple"]
@@ -128,7 +128,7 @@ def lose_a_node(cluster: Any, tmp_path: Path, retries: int, replace: bool) -> di
                 if node is worker and (out / name / "checkpoints" / "latest.json").is_file():
                     lost = pid, name
             time.sleep(0.2)
-        checkpointed = read_state(latest_checkpoint(out / lost[1]))["low_level_steps"]
+        checkpointed = newest_intact(out / lost[1])[1]["low_level_steps"]
         cluster.remove_node(worker)
         if replace:  # the head's one CPU is taken by the other trial: a retry waits for this node
             cluster.add_node(num_cpus=1)
@@ -172,7 +172,7 @@ def test_trial_on_a_removed_node_is_retried_from_its_checkpoint(cluster: Any, tm
     assert len(resumed) == 1 and resumed[0]["from_low_level_steps"] >= sweep["checkpointed"] > 0
     for name in TRIALS:
         assert (out / name / "final_model.zip").is_file()
-        assert read_state(latest_checkpoint(out / name))["low_level_steps"] >= 3000
+        assert newest_intact(out / name)[1]["low_level_steps"] >= 3000
     (row,) = csv.DictReader((out / "summary.csv").open())
     assert (row["runs_finished"], row["runs"]) == ("2", "2")
     assert row["steps_to_90pct"] == "" or int(row["steps_to_90pct"]) > 0  # blank: the curve never rose

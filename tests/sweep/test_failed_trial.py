@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
+from hytl_sb3.runs.checkpoints import newest_intact
 
 GRID = """
 methods = ["maple", "sac"]
@@ -61,7 +61,7 @@ def test_sweep_exits_1_and_the_good_trial_finishes(sweep: dict[str, Any]) -> Non
     out = sweep["out"]
     assert sweep["code"] == 1, sweep["output"]
     assert (out / GOOD / "final_model.zip").is_file()
-    assert read_state(latest_checkpoint(out / GOOD))["low_level_steps"] >= 200
+    assert newest_intact(out / GOOD)[1]["low_level_steps"] >= 200
     rows = {row["method"]: row for row in csv.DictReader((out / "summary.csv").open())}
     assert (rows["maple"]["runs_finished"], rows["sac"]["runs_finished"]) == ("1", "0")
 

@@ -22,7 +22,7 @@ import pytest
 
 from hytl_sb3.cli import plot
 from hytl_sb3.runs import RunError
-from hytl_sb3.runs.checkpoints import latest_checkpoint, read_state
+from hytl_sb3.runs.checkpoints import newest_intact
 from hytl_sb3.sweep.grid import expand, load_sweep_config
 from hytl_sb3.sweep.trial import FAIL_ONCE_VARIABLE
 
@@ -176,7 +176,7 @@ def story(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             os.killpg(process.pid, signal.SIGKILL)
     record["interrupted_code"] = process.returncode
     record["after_interrupt"] = {
-        name: read_state(latest_checkpoint(out / name))["low_level_steps"]
+        name: newest_intact(out / name)[1]["low_level_steps"]
         for name in TRIALS
         if (out / name / "checkpoints" / "latest.json").exists()
     }
@@ -213,7 +213,7 @@ def test_same_command_resumes_and_finishes_the_grid(story: dict[str, Any]) -> No
     assert story["resumed_code"] == 0, story["resumed_output"]
     for name in TRIALS:
         assert (out / name / "final_model.zip").is_file()
-        assert read_state(latest_checkpoint(out / name))["low_level_steps"] >= 200
+        assert newest_intact(out / name)[1]["low_level_steps"] >= 200
     for name, steps in story["after_interrupt"].items():
         if steps < 200:  # interrupted mid-run: continued from its checkpoint, not restarted
             resumed = json.loads((out / name / "config.json").read_text())["resumed"]
