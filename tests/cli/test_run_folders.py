@@ -72,7 +72,8 @@ def test_a_second_writer_exits_at_once_naming_the_holder(
     finally:
         holder.kill()
         holder.wait()
-    assert validate_checkpoint(RunFolder(finished).checkpoints()[-1].path)["counters"]["low_level_steps"] < 500
+    newest = RunFolder(finished).checkpoints()[-1]
+    assert validate_checkpoint(newest.path)["counters"]["low_level_steps"] < 500
 
 
 def test_tools_never_read_the_zip_files(finished: Path, tmp_path: Path) -> None:
