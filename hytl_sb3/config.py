@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -47,17 +47,6 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
             f"config file {str(path)!r} must hold a table of field = value, got {type(data).__name__}"
         )
     return data
-
-
-def parse_overrides(items: Iterable[str]) -> dict[str, str]:
-    """``["batch_size=256", "gamma=0.98"]`` → ``{"batch_size": "256", "gamma": "0.98"}``."""
-    overrides: dict[str, str] = {}
-    for item in items:
-        name, separator, value = item.partition("=")
-        if not separator or not name.strip():
-            raise ValueError(f"override {item!r} is not of the form FIELD=VALUE")
-        overrides[name.strip().replace("-", "_")] = value.strip()
-    return overrides
 
 
 def field_types(cls: type) -> dict[str, Any]:

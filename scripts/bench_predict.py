@@ -1,4 +1,4 @@
-"""Benchmark: ``predict`` and a whole evaluation of the ``hytl`` preset, formula cache off vs on.
+"""Benchmark: ``predict`` of the ``hytl`` preset beside ``maple``'s, and its formula cache off vs on.
 
 The model is ``make_model("hytl", HyTL-Lift-v0)`` with the paper-scale LTL Transformer (64 wide,
 8 heads, 4 blocks) and waypoints, untrained (the cache's effect does not depend on the weights).
@@ -13,8 +13,13 @@ compare ratios; on a shared machine the fastest round is the least disturbed):
 * the policy's share of that evaluation: the same episodes' ``predict`` calls replayed on their
   recorded observations, without simulation.
 
+Beside them, in the same rounds, ``predict`` of a fresh ``maple`` model (the same hybrid policy
+without formula encoder or waypoints) on the same observation: ``hytl``'s (cached) time over
+``maple``'s is the cost of HyTL's task representation and waypoints at inference.
+
 Every round checks that both settings give bit-identical actions (``predict`` and the replay)
-and the same episodes (the simulation itself is reproducible to float noise only).
+and the same episodes (the simulation itself is reproducible to float noise only), and that each
+timed part did its work: as many actions as calls, as many episodes as asked.
 
 Usage::
 
@@ -104,15 +109,19 @@ def main() -> None:
     extractor.ltl_encoder.register_forward_hook(lambda *_: encoder_calls.__setitem__(0, encoder_calls[0] + 1))
     settings = {"baseline": 0, "cached": CACHE_SIZE}
 
+    maple = make_model("maple", make_vec_env("HyTL-Lift-v0", get_preset("maple"), 1, None, None, "dummy"))
+
     observation = env.reset()
     _, state = model.predict(observation, episode_start=np.ones(1, bool), deterministic=True)
     not_starting = np.zeros(1, bool)
 
-    def predict_calls() -> np.ndarray:
+    def predict_calls(predicting: HybridSAC = model) -> np.ndarray:
         actions = [
-            model.predict(observation, state=state, episode_start=not_starting, deterministic=True)[0]
+            predicting.predict(observation, state=state, episode_start=not_starting, deterministic=True)[0]
             for _ in range(args.calls)
         ]
+        if len(actions) != args.calls or actions[0].shape != (1, *predicting.action_space.shape):
+            raise SystemExit(f"bench_predict: {len(actions)} predict calls of {args.calls} asked")
         return np.stack(actions)
 
     recorded = record_evaluation(model, env, args.episodes, args.seed)
@@ -121,9 +130,12 @@ def main() -> None:
         part: {name: [] for name in settings} for part in ("predict", "evaluation", "replay")
     }
     calls: dict[str, dict[str, int]] = {part: {} for part in times}
+    maple_times: list[float] = []
     for round_index in range(args.rounds):
         outputs: dict[str, dict[str, object]] = {part: {} for part in times}
         order = list(settings) if round_index % 2 == 0 else list(settings)[::-1]  # neither always first
+        maple_seconds, _ = timed(lambda: predict_calls(maple))
+        maple_times.append(maple_seconds)
         for name in order:
             extractor.formula_cache_size = settings[name]
             for part, run in (
@@ -135,6 +147,11 @@ def main() -> None:
                 seconds, outputs[part][name] = timed(run)
                 times[part][name].append(seconds)
                 calls[part][name] = encoder_calls[0]
+        for name in settings:
+            if len(outputs["evaluation"][name]) != args.episodes:  # type: ignore[arg-type]
+                raise SystemExit(
+                    f"bench_predict: {name} evaluated {len(outputs['evaluation'][name])} episodes"
+                )
         assert np.array_equal(outputs["predict"]["baseline"], outputs["predict"]["cached"])
         assert same_episodes(outputs["evaluation"]["baseline"], outputs["evaluation"]["cached"])
         assert np.array_equal(np.stack(outputs["replay"]["baseline"]), np.stack(outputs["replay"]["cached"]))
@@ -161,6 +178,15 @@ def main() -> None:
             f"{fastest_cached:.3f}, ratio {fastest_baseline / fastest_cached:5.2f}  (encoder calls per "
             f"round: {calls[part]['baseline']} vs {calls[part]['cached']})"
         )
+    hytl_ms = float(np.median(times["predict"]["cached"])) * 1e3 / args.calls
+    maple_ms = float(np.median(maple_times)) * 1e3 / args.calls
+    fastest_hytl = float(np.min(times["predict"]["cached"])) * 1e3 / args.calls
+    fastest_maple = float(np.min(maple_times)) * 1e3 / args.calls
+    print(
+        f"predict (1 obs), hytl vs maple: hytl {hytl_ms:.3f} ms, maple {maple_ms:.3f} ms, ratio "
+        f"{hytl_ms / maple_ms:.2f}; fastest rounds {fastest_hytl:.3f} vs {fastest_maple:.3f}, ratio "
+        f"{fastest_hytl / fastest_maple:.2f}  (target <= 2)"
+    )
     print("outputs identical with and without the cache: yes (checked every round)")
 
 

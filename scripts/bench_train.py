@@ -11,6 +11,11 @@ formulas + the current ``waypoint``; 13-d flattened hybrid action), with the sam
 flattens the token ids into its MLP input. Rounds alternate between the two models and the
 median is reported, since the machine's speed drifts (docs/performance.md: compare as ratios).
 
+The presets take one gradient step per N low-level steps collected; these models collect none,
+so they are built with ``low_level_steps_per_gradient_step=None`` (SB3's ``gradient_steps``
+per call), and every timed call checks that the model's ``_n_updates`` advanced by exactly the
+steps asked: a benchmark that took no step exits with an error instead of printing a rate.
+
 Usage::
 
     python scripts/bench_train.py [--steps 100] [--rounds 3] [--batch-size 1024] [--threads 1]
@@ -84,9 +89,25 @@ def replay_bytes(buffer: DictReplayBuffer) -> int:
     return sum(array.nbytes for array in arrays)
 
 
+class NoWorkDone(RuntimeError):
+    """A timed call did not take the gradient steps it was asked for: its rate would be a lie."""
+
+
+def train_checked(model: Any, steps: int, batch_size: int) -> None:
+    """``model.train(steps)``; raises :class:`NoWorkDone` unless it took exactly ``steps`` steps."""
+    before = model._n_updates
+    model.train(gradient_steps=steps, batch_size=batch_size)
+    taken = model._n_updates - before
+    if taken != steps:
+        raise NoWorkDone(
+            f"{type(model).__name__}.train(gradient_steps={steps}) took {taken} gradient steps "
+            f"(n_updates {before} -> {model._n_updates}): the benchmark would time no work"
+        )
+
+
 def steps_per_second(model: Any, steps: int, batch_size: int) -> float:
     start = time.perf_counter()
-    model.train(gradient_steps=steps, batch_size=batch_size)
+    train_checked(model, steps, batch_size)
     return steps / (time.perf_counter() - start)
 
 
@@ -100,15 +121,15 @@ def main() -> None:
         "--transitions", type=int, default=20_000, help="synthetic transitions in each buffer"
     )
     args = parser.parse_args()
+    if min(args.steps, args.rounds, args.batch_size, args.threads) < 1 or args.transitions < args.batch_size:
+        parser.error("--steps, --rounds, --batch-size and --threads must be positive, --transitions >= batch")
     th.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
 
-    hytl = make_model(
-        "hytl", LiftShapedEnv(), buffer_size=args.transitions, batch_size=args.batch_size, seed=0
-    )
-    maple = make_model(
-        "maple", LiftShapedEnv(), buffer_size=args.transitions, batch_size=args.batch_size, seed=0
-    )
+    # No update ratio: train(gradient_steps=N) takes N steps (checked by train_checked).
+    sizes = {"buffer_size": args.transitions, "batch_size": args.batch_size, "seed": 0}
+    hytl = make_model("hytl", LiftShapedEnv(), low_level_steps_per_gradient_step=None, **sizes)
+    maple = make_model("maple", LiftShapedEnv(), low_level_steps_per_gradient_step=None, **sizes)
     sac = SAC(
         "MultiInputPolicy",
         LiftShapedEnv(with_waypoint=True),  # the same observations the hytl critic sees
@@ -121,7 +142,7 @@ def main() -> None:
     for model in models.values():
         model.set_logger(configure(None, []))
         fill(model.replay_buffer, args.transitions, rng)
-        model.train(gradient_steps=5, batch_size=args.batch_size)  # warm-up
+        train_checked(model, 5, args.batch_size)  # warm-up
 
     rates: dict[str, list[float]] = {name: [] for name in models}
     for _ in range(args.rounds):
@@ -131,7 +152,10 @@ def main() -> None:
 
     million = DictReplayBuffer(1_000_000, hytl.policy.observation_space, hytl.action_space, device="cpu")
     memory_gb = replay_bytes(million) / 1e9  # np.zeros is lazy: nothing is touched here
-    print(f"torch threads {args.threads}, batch {args.batch_size}, 256x256 networks")
+    print(
+        f"torch threads {args.threads}, batch {args.batch_size}, 256x256 networks; {args.rounds} rounds of "
+        f"{args.steps} gradient steps per model, each checked (n_updates advanced by {args.steps})"
+    )
     print(f"hytl preset     : {hytl_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['hytl'], 1)})")
     print(f"maple preset    : {maple_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['maple'], 1)})")
     print(f"plain SB3 SAC   : {sac_rate:7.1f} gradient steps/s  (rounds: {np.round(rates['sac'], 1)})")

@@ -84,13 +84,6 @@ class Vocabulary:
         """Number of operands of every id (0 for padding, constants and propositions)."""
         return self._arity.copy()
 
-    def token_id(self, token: str) -> int:
-        """The id of an operator name, ``'True'``/``'False'`` or a proposition name."""
-        for table in (self._operator_ids, self._constant_ids, self._proposition_ids):
-            if token in table:
-                return table[token]
-        raise ValueError(f"unknown token {token!r}; known tokens: {', '.join(self.tokens[1:])}")
-
     def tokenize(self, formula: Formula) -> list[int]:
         """The ids of ``formula`` in prefix order (n-ary ``&``/``|``: ``n − 1`` operator tokens, then the operands)."""
         unknown = sorted(formula.propositions - self._proposition_ids.keys())

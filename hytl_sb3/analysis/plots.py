@@ -172,18 +172,6 @@ def _save(figure: plt.Figure, path: str | Path, tight: bool = True) -> Path:
     return Path(path)
 
 
-def plot_learning_curves(
-    curves: Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]],
-    path: str | Path,
-    ylabel: str = "normalized reward",
-) -> Path:
-    """The paper's figure: one panel per task, mean ± std over seeds of each method.
-
-    :param curves: ``{task: {method: [(low_level_steps, values), ...one per seed]}}``.
-    """
-    return plot_curve_grid({ylabel: curves}, path, band="std")
-
-
 def plot_curve_grid(
     metrics: Mapping[str, Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]]],
     path: str | Path,

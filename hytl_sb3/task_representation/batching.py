@@ -51,5 +51,7 @@ def encode_unique_rows(encoder: Callable[[th.Tensor], th.Tensor], tokens: th.Ten
     :param tokens: ``(B, M)`` long tensor of token ids
     :return: ``(B, D)`` features, equal to ``encoder(tokens)``
     """
+    if len(tokens) == 1:  # one row (a single observation's predict) is its own unique row
+        return encoder(tokens)
     rows, inverse = unique_rows(tokens)
     return encoder(rows)[inverse]

@@ -116,16 +116,24 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
         self._formula_cache.clear()
 
     def train(self, mode: bool = True) -> HybridFeaturesExtractor:
-        # Weights change only in training mode (optimizer steps): entering it drops the cache.
+        """``nn.Module.train``: the same flags set on the same modules, in less time.
+
+        SB3's ``predict`` calls ``set_training_mode(False)`` on every call, and ``nn.Module.train``
+        walks the encoder's 40 modules through ``children()`` and ``Module.__setattr__`` (a fifth
+        of a ``predict`` of the ``hytl`` preset); :func:`set_training_flags` walks them directly.
+        Entering training mode drops the formula cache (weights change only there).
+        """
+        if not isinstance(mode, bool):
+            raise ValueError("training mode is expected to be boolean")
         if mode:
             self.clear_formula_cache()
-        return super().train(mode)
+        set_training_flags(self, mode)
+        return self
 
     def _weights_fingerprint(self) -> tuple[tuple[int, int], ...]:
         """Storage and in-place version counter of every encoder tensor: changes when one is updated."""
         assert self.ltl_encoder is not None
-        tensors = [*self.ltl_encoder.parameters(), *self.ltl_encoder.buffers()]
-        return tuple((tensor.data_ptr(), tensor._version) for tensor in tensors)
+        return tuple((tensor.data_ptr(), tensor._version) for tensor in module_tensors(self.ltl_encoder))
 
     def _encode_cached(self, tokens: th.Tensor) -> th.Tensor:
         """``ltl_encoder(tokens)``, computed once per distinct ``tokens`` while the weights stay."""
@@ -164,6 +172,46 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
             waypoint = observations[WAYPOINT_KEY].float()
             parts += [waypoint, waypoint - state[:, self.eef_slice[0] : self.eef_slice[1]]]
         return th.cat(parts, dim=1)
+
+
+def _submodules(module: nn.Module) -> list[nn.Module]:
+    """``module`` and every module below it, read from the live ``_modules`` tables (a replaced
+    submodule is seen at once); with repeats where a module is shared, which the callers allow."""
+    found, pending = [], [module]
+    while pending:
+        current = pending.pop()
+        found.append(current)
+        pending.extend(child for child in current._modules.values() if child is not None)
+    return found
+
+
+def module_tensors(module: nn.Module) -> list[th.Tensor]:
+    """Every parameter and buffer of ``module`` and its submodules (``parameters()`` and
+    ``buffers()`` without their name bookkeeping: one pass over the live tables)."""
+    return [
+        tensor
+        for current in _submodules(module)
+        for table in (current._parameters, current._buffers)
+        for tensor in table.values()
+        if tensor is not None
+    ]
+
+
+def set_training_flags(module: nn.Module, mode: bool) -> None:
+    """Set ``training`` on ``module`` and below it exactly as ``module.train(mode)`` does.
+
+    A submodule that overrides ``train`` or ``__setattr__`` gets its own ``train(mode)``; every
+    other one has its flag written directly, which is what ``nn.Module.__setattr__`` ends in for a
+    plain attribute.
+    """
+    module.__dict__["training"] = mode
+    for child in module._modules.values():
+        if child is None:
+            continue
+        if type(child).train is nn.Module.train and type(child).__setattr__ is nn.Module.__setattr__:
+            set_training_flags(child, mode)
+        else:
+            child.train(mode)
 
 
 def _clear_cache_after_load(module: nn.Module, incompatible_keys: object) -> None:

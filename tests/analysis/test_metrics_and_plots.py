@@ -17,10 +17,10 @@ from hytl_sb3.analysis.plots import (
     attcat_figure,
     plot_action_sketches,
     plot_attcat_heatmaps,
-    plot_learning_curves,
+    plot_curve_grid,
 )
 from hytl_sb3.analysis.summaries import CURVE_COLUMNS, mean_on_evaluation_steps, summarise, write_tables
-from hytl_sb3.config import apply_overrides, load_config_file, parse_overrides
+from hytl_sb3.config import apply_overrides, load_config_file
 from hytl_sb3.metrics import (
     compositionality_score,
     cut_at_success,
@@ -121,9 +121,7 @@ class _Config:
 
 
 def test_overrides_are_validated_and_converted() -> None:
-    config = apply_overrides(
-        _Config(), parse_overrides(["learning_rate=1e-3", "batch-size=64", "waypoints=true"])
-    )
+    config = apply_overrides(_Config(), {"learning_rate": "1e-3", "batch_size": "64", "waypoints": "true"})
     assert config == _Config(learning_rate=1e-3, batch_size=64, waypoints=True)
     assert apply_overrides(_Config(), {"net_arch": "64,64"}).net_arch == (64, 64)
     assert apply_overrides(_Config(), {"target": "none"}).target is None
@@ -131,8 +129,6 @@ def test_overrides_are_validated_and_converted() -> None:
         apply_overrides(_Config(), {"lr": 1})
     with pytest.raises(ValueError, match="batch_size: expected an integer"):
         apply_overrides(_Config(), {"batch_size": "many"})
-    with pytest.raises(ValueError, match="FIELD=VALUE"):
-        parse_overrides(["batch_size"])
 
 
 def test_config_files(tmp_path: Path) -> None:
@@ -159,7 +155,7 @@ def test_figures_are_written(tmp_path: Path) -> None:
     assert width > height > 50
     x = np.linspace(0, 1e4, 20)
     curves = {"Lift": {"hytl": [(x, x / 1e4), (x, x / 2e4)], "maple": [(x, np.zeros_like(x))]}}
-    assert _image_shape(plot_learning_curves(curves, tmp_path / "curves.png"))[1] > 300
+    assert _image_shape(plot_curve_grid({"normalized reward": curves}, tmp_path / "curves.png"))[1] > 300
     scores = np.array([[0.1, -0.5, 0.2], [0.0, 0.3, -0.1]])
     panels = {"early": scores, "final": -scores}
     assert (
