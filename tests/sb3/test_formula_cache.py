@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 
 import gymnasium
@@ -142,6 +143,37 @@ def test_weight_changes_invalidate_the_cache(extractor, fake_env_class) -> None:
     other.eval()
     with th.no_grad():
         assert th.equal(loaded, other.encode_formula(ltl)) and th.equal(loaded, uncached())
+
+
+def test_a_replaced_parameter_or_block_invalidates_the_cache(extractor, fake_env_class) -> None:
+    ltl = token_rows(fake_env_class(), "F a", "F b")
+    calls = count_calls(extractor.ltl_encoder)
+    extractor.eval()
+    with th.no_grad():
+        before = extractor.encode_formula(ltl)
+        extractor.encode_formula(ltl)
+        assert calls[0] == 1
+        norm = extractor.ltl_encoder.final_norm
+        norm.bias = th.nn.Parameter(norm.bias + 0.5)  # a new tensor, not an in-place update
+        assert not th.allclose(extractor.encode_formula(ltl), before) and calls[0] == 2
+        blocks = extractor.ltl_encoder.blocks
+        blocks[0] = type(blocks[0])(16 * 4, 8, 256)  # a new submodule
+        blocks[0].eval()
+        extractor.encode_formula(ltl)
+        assert calls[0] == 3
+
+
+def test_train_and_eval_set_the_flags_nn_module_sets(extractor) -> None:
+    reference = copy.deepcopy(extractor)
+    extractor.ltl_encoder.blocks[1].train(False)  # mixed flags before: train sets them all
+    reference.ltl_encoder.blocks[1].train(False)
+    for mode in (False, True, False):
+        assert extractor.train(mode) is extractor
+        th.nn.Module.train(reference, mode)
+        assert [m.training for m in extractor.modules()] == [m.training for m in reference.modules()]
+        assert all(m.training is mode for m in extractor.modules())
+    with pytest.raises(ValueError, match="boolean"):
+        extractor.train("yes")  # type: ignore[arg-type]
 
 
 def test_predictions_equal_uncached_ones_across_formulas_training_and_loading(
