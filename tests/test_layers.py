@@ -1,8 +1,14 @@
-"""The packages' layers: no module imports a layer above its own (read from the source, not run)."""
+"""The packages' layers: no module imports a layer above its own (read from the source, not run).
+
+The layers are the README's "Architecture" drawing, lowest first; a module may import its own
+layer and those below. The package roots (``hytl_sb3``, ``hytl_envs``) are not ranked: any import
+of a submodule runs them anyway, and they only re-export.
+"""
 
 from __future__ import annotations
 
 import ast
+import fnmatch
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -10,8 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: hytl_sb3's layers, lowest first (see the README's "Architecture"); a module may import its
-#: own layer and those below.
+#: hytl_sb3's layers, lowest first, by subpackage or module (``runs`` covers ``runs.*``).
 SB3_LAYERS = (
     ("config", "metrics"),
     ("task_representation",),
@@ -23,6 +28,16 @@ SB3_LAYERS = (
     ("sweep",),
     ("cli",),
 )
+#: hytl_envs's layers, lowest first, by module path below ``hytl_envs``: a name covers its
+#: submodules (``simulation`` covers ``simulation.arm``), a pattern the modules it matches, and
+#: the longest match wins (``tasks`` is the package of TaskSpec and TASKS, ``tasks.*`` a task).
+ENVS_LAYERS = (
+    ("ltl", "primitives", "validation"),
+    ("tasks", "tasks.common", "tasks.docstring", "simulation", "wrappers", "registration"),
+    ("env",),
+    ("tasks.*", "scripted", "video"),
+)
+LAYERS = {"hytl_sb3": SB3_LAYERS, "hytl_envs": ENVS_LAYERS}
 
 
 def _modules(package: str) -> Iterator[tuple[str, Path]]:
@@ -43,24 +58,65 @@ def _imports(path: Path) -> set[str]:
     return names
 
 
-def _rank(module: str) -> int | None:
+def _rank(module: str, package: str) -> int | None:
+    """The layer of ``module`` in ``package`` (``None`` for the package root or another package)."""
     parts = module.split(".")
-    if parts[0] != "hytl_sb3" or len(parts) < 2:
+    if parts[0] != package or len(parts) < 2:
         return None
-    for rank, layer in enumerate(SB3_LAYERS):
-        if parts[1] in layer:
-            return rank
-    raise AssertionError(f"{module} is in no layer of SB3_LAYERS: place it in the architecture")
+    path = ".".join(parts[1:])
+    best: tuple[int, int] | None = None  # (length of the match, layer)
+    for rank, layer in enumerate(LAYERS[package]):
+        for name in layer:
+            if "*" in name:
+                matched = fnmatch.fnmatch(path, name)
+            else:
+                matched = path == name or path.startswith(f"{name}.")
+            if matched and (best is None or len(name.replace("*", "")) > best[0]):
+                best = (len(name.replace("*", "")), rank)
+    if best is None:
+        raise AssertionError(f"{module} is in no layer of {package}: place it in the architecture")
+    return best[1]
 
 
 @pytest.mark.parametrize("module,path", list(_modules("hytl_sb3")), ids=lambda value: str(value))
 def test_hytl_sb3_never_imports_upward(module: str, path: Path) -> None:
-    own = _rank(module)
-    if own is None:  # the package's __init__ re-exports HybridSAC
+    _check_layers(module, path, "hytl_sb3")
+
+
+@pytest.mark.parametrize("module,path", list(_modules("hytl_envs")), ids=lambda value: str(value))
+def test_hytl_envs_never_imports_upward(module: str, path: Path) -> None:
+    _check_layers(module, path, "hytl_envs")
+
+
+def _check_layers(module: str, path: Path, package: str) -> None:
+    own = _rank(module, package)
+    if own is None:  # the package's __init__ re-exports
         return
     for imported in _imports(path):
-        rank = _rank(imported)
+        rank = _rank(imported, package)
         assert rank is None or rank <= own, f"{module} (layer {own}) imports {imported} (layer {rank})"
+
+
+def test_the_layers_are_those_of_the_drawing() -> None:
+    """Spot checks of the ranks, so that a wrong table cannot pass by ranking everything alike."""
+    envs = {name: _rank(f"hytl_envs.{name}", "hytl_envs") for name in (
+        "ltl.progression", "primitives", "tasks", "tasks.common", "simulation.arm", "env", "tasks.lift",
+        "scripted", "video",
+    )}  # fmt: skip
+    assert envs == {
+        "ltl.progression": 0,
+        "primitives": 0,
+        "tasks": 1,
+        "tasks.common": 1,
+        "simulation.arm": 1,
+        "env": 2,
+        "tasks.lift": 3,
+        "scripted": 3,
+        "video": 3,
+    }
+    assert _rank("hytl_envs", "hytl_envs") is None and _rank("hytl_sb3.cli.train", "hytl_sb3") == 8
+    with pytest.raises(AssertionError, match="in no layer"):
+        _rank("hytl_envs.new_module", "hytl_envs")
 
 
 @pytest.mark.parametrize("module,path", list(_modules("hytl_envs")), ids=lambda value: str(value))

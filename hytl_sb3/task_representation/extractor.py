@@ -120,20 +120,20 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
 
         SB3's ``predict`` calls ``set_training_mode(False)`` on every call, and ``nn.Module.train``
         walks the encoder's 40 modules through ``children()`` and ``Module.__setattr__`` (a fifth
-        of a ``predict`` of the ``hytl`` preset); :func:`set_training_flags` walks them directly.
+        of a ``predict`` of the ``hytl`` preset); :func:`_set_training_flags` walks them directly.
         Entering training mode drops the formula cache (weights change only there).
         """
         if not isinstance(mode, bool):
             raise ValueError("training mode is expected to be boolean")
         if mode:
             self.clear_formula_cache()
-        set_training_flags(self, mode)
+        _set_training_flags(self, mode)
         return self
 
     def _weights_fingerprint(self) -> tuple[tuple[int, int], ...]:
         """Storage and in-place version counter of every encoder tensor: changes when one is updated."""
         assert self.ltl_encoder is not None
-        return tuple((tensor.data_ptr(), tensor._version) for tensor in module_tensors(self.ltl_encoder))
+        return tuple((tensor.data_ptr(), tensor._version) for tensor in _module_tensors(self.ltl_encoder))
 
     def _encode_cached(self, tokens: th.Tensor) -> th.Tensor:
         """``ltl_encoder(tokens)``, computed once per distinct ``tokens`` while the weights stay."""
@@ -185,7 +185,7 @@ def _submodules(module: nn.Module) -> list[nn.Module]:
     return found
 
 
-def module_tensors(module: nn.Module) -> list[th.Tensor]:
+def _module_tensors(module: nn.Module) -> list[th.Tensor]:
     """Every parameter and buffer of ``module`` and its submodules (``parameters()`` and
     ``buffers()`` without their name bookkeeping: one pass over the live tables)."""
     return [
@@ -197,7 +197,7 @@ def module_tensors(module: nn.Module) -> list[th.Tensor]:
     ]
 
 
-def set_training_flags(module: nn.Module, mode: bool) -> None:
+def _set_training_flags(module: nn.Module, mode: bool) -> None:
     """Set ``training`` on ``module`` and below it exactly as ``module.train(mode)`` does.
 
     A submodule that overrides ``train`` or ``__setattr__`` gets its own ``train(mode)``; every
@@ -209,7 +209,7 @@ def set_training_flags(module: nn.Module, mode: bool) -> None:
         if child is None:
             continue
         if type(child).train is nn.Module.train and type(child).__setattr__ is nn.Module.__setattr__:
-            set_training_flags(child, mode)
+            _set_training_flags(child, mode)
         else:
             child.train(mode)
 
