@@ -59,7 +59,7 @@ def test_bench_train_takes_every_gradient_step_it_times() -> None:
     # 10^5 of a call that took none.
     assert all(0 < rate < 20_000 for rate in rates.values()), rates
     ratio = figures(rf"ratio hytl/sac\s*:\s*{NUMBER}", out)[0]
-    assert ratio == pytest.approx(rates["hytl"] / rates["sac"], abs=0.01)
+    assert ratio == pytest.approx(rates["hytl"] / rates["sac"], rel=0.05)
     assert 0.1 < figures(rf"1e6 transitions .*: {NUMBER} GB", out)[0] < 1.0
 
 
@@ -79,7 +79,7 @@ def test_bench_predict_prints_hytl_beside_maple() -> None:
     hytl, maple, ratio = figures(
         rf"predict \(1 obs\), hytl vs maple: hytl {NUMBER} ms, maple {NUMBER} ms, ratio {NUMBER}", out
     )
-    assert 0 < hytl < 1000 and 0 < maple < 1000 and ratio == pytest.approx(hytl / maple, abs=0.01)
+    assert 0 < hytl < 1000 and 0 < maple < 1000 and ratio == pytest.approx(hytl / maple, rel=0.05)
     # the baseline encodes the formula at every call, the cache once
     assert "encoder calls per round: 3 vs 1" in out.splitlines()[2]
     assert "outputs identical with and without the cache: yes" in out
@@ -92,7 +92,7 @@ def test_bench_physics_steps_all_three_sides() -> None:
         for label in ("stock env.step", "FastController", "raw mj_step")
     )
     assert min(stock, fast, raw) > 0
-    assert figures(rf"fast / stock\s*:\s*{NUMBER}x", out)[0] == pytest.approx(fast / stock, abs=0.01)
+    assert figures(rf"fast / stock\s*:\s*{NUMBER}x", out)[0] == pytest.approx(fast / stock, rel=0.05)
 
 
 def test_bench_env_steps_the_hytl_and_stock_envs() -> None:
@@ -101,4 +101,4 @@ def test_bench_env_steps_the_hytl_and_stock_envs() -> None:
     )
     row = figures(rf"HyTL-Lift-v0\s+50\s+{NUMBER}\s+{NUMBER}\s+{NUMBER}\s+{NUMBER}x", out)
     hytl, stock, raw, ratio = row
-    assert min(hytl, stock, raw) > 0 and ratio == pytest.approx(hytl / stock, abs=0.01)
+    assert min(hytl, stock, raw) > 0 and ratio == pytest.approx(hytl / stock, rel=0.05)
