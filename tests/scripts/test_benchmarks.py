@@ -65,9 +65,12 @@ def test_bench_train_takes_every_gradient_step_it_times() -> None:
 
 def test_bench_train_fails_loudly_when_a_model_takes_no_step() -> None:
     bench_train = load_script("bench_train")
+    from stable_baselines3.common.logger import configure
+
     from hytl_sb3.presets import make_model
 
     model = make_model("maple", bench_train.LiftShapedEnv(), buffer_size=64, batch_size=16, seed=0)
+    model.set_logger(configure(None, []))
     bench_train.fill(model.replay_buffer, 64, __import__("numpy").random.default_rng(0))
     # With the presets' update ratio and no low-level steps collected, train() takes no step.
     with pytest.raises(bench_train.NoWorkDone, match="took 0 gradient steps"):
