@@ -29,7 +29,7 @@ import pytest
 import torch as th
 from gymnasium import spaces
 
-from hytl_envs.env import OBJECT_STATE, ROBOT_STATE_DIM, STATE_BOUND, HyTLEnv
+from hytl_envs.env import EEF_POS, OBJECT_STATE, ROBOT_STATE_DIM, STATE_BOUND, HyTLEnv
 from hytl_envs.ltl import TRUE, Vocabulary, parse, progress
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES
 from hytl_envs.tasks import TaskSpec
@@ -100,6 +100,7 @@ class FakeHyTLEnv(HyTLEnv):
             "low_level_steps": np.int64(0),
             "episode_low_level_steps": np.int64(0),
             "is_success": np.bool_(False),
+            "eef_pos": self._eef_pos(),
         }
         return self._observe(), info
 
@@ -115,14 +116,22 @@ class FakeHyTLEnv(HyTLEnv):
         r_phi = self.reward_phi if success else 0.0
         info = {
             "r_env": np.float64(r_env),
+            "r_aff": np.float64(0.0),
             "r_phi": np.float64(r_phi),
+            "affordance": np.float64(1.0),
             "labels": labels,
             "ltl": str(self._progressed),
             "primitive": name,
+            "primitive_reached": np.bool_(True),
             "low_level_steps": np.int64(LOW_LEVEL_STEPS[name]),
+            "episode_low_level_steps": np.int64(LOW_LEVEL_STEPS[name]),  # one call per episode
             "is_success": np.bool_(success),
+            "eef_pos": self._eef_pos(),
         }
         return self._observe(), r_env + r_phi, True, False, info
+
+    def _eef_pos(self) -> np.ndarray:
+        return self._state[EEF_POS].astype(np.float64)
 
     def _observe(self) -> dict[str, np.ndarray]:
         return {"state": self._state.copy(), "ltl": self.vocabulary.encode(self._progressed, self.max_len)}
