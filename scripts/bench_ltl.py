@@ -18,6 +18,7 @@ import argparse
 import statistics
 import time
 
+from hytl_envs.console import ScriptParser, positive_int
 from hytl_envs.ltl import And, Eventually, Formula, Prop, progress, progression
 
 
@@ -44,11 +45,11 @@ def clear_caches() -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
+    parser = ScriptParser(  # a bad argument: one line, exit 2
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--conjuncts", type=int, default=800)
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--conjuncts", type=positive_int, default=800)
+    parser.add_argument("--rounds", type=positive_int, default=3)
     args = parser.parse_args()
     if args.conjuncts < 2 or args.rounds < 1:
         parser.error("--conjuncts must be at least 2 and --rounds at least 1")

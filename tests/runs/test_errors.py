@@ -59,7 +59,7 @@ def test_the_fake_env_reports_the_step_counts_the_counter_reads(make_env) -> Non
 
 def test_an_unknown_env_kwarg_is_refused_by_name_before_any_env_is_built(monkeypatch) -> None:
     monkeypatch.setattr(run_envs, "_make_flat_env", pytest.fail)
-    with pytest.raises(RunError, match="takes no not_an_argument; valid: ltl, reward_phi"):
+    with pytest.raises(RunError, match=r"takes no argument 'not_an_argument'; valid: ltl, reward_phi"):
         run_envs.make_vec_env("HyTL-Lift-v0", get_preset("maple"), env_kwargs={"not_an_argument": 1})
 
 

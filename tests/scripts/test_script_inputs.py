@@ -17,6 +17,7 @@ BAD_INPUT = {
     "scripts/scripted_demo.py": (["--tasks", "HyTL-Lfit-v0"], "unknown env id 'HyTL-Lfit-v0'; valid ids: HyTL-Lift-v0"),
     "scripts/ltl_demo.py": (["--trace", "nut_grasped", "nut_reachd"], "nut_reachd is not a proposition of the formula"),
     "scripts/bench_env.py": (["--steps", "0"], "argument --steps: expected a positive integer, got 0"),
+    "scripts/bench_ltl.py": (["--conjuncts", "0"], "argument --conjuncts: expected a positive integer, got 0"),
     "scripts/bench_learning.py": (["--algos", "hytll"], "argument --algos: invalid choice: 'hytll'"),
     "scripts/bench_physics.py": (["--task", "Lfit"], "--task 'Lfit' is not a robosuite task; tasks: Door"),
     "scripts/bench_predict.py": (["--calls", "many"], "argument --calls: expected a positive integer, got 'many'"),
