@@ -139,28 +139,25 @@ def coerce(value: Any, annotation: Any, name: str) -> Any:
     raise ValueError(f"{name}: cannot set a field of type {annotation} from {value!r}")
 
 
-def checked_values(cls: type, values: Mapping[str, Any]) -> dict[str, Any]:
-    """``values`` checked against the fields of the dataclass ``cls`` (and converted from text).
+def check_values(types: Mapping[str, Any], values: Mapping[str, Any], owner: str) -> dict[str, Any]:
+    """``values`` checked against a table of names and annotations (and converted from text).
 
-    :raises ValueError: for an unknown field (listing the valid ones) or a value of the wrong type.
+    :param owner: what the names belong to, for the messages
+    :raises ValueError: for an unknown name (listing the valid ones) or a value of the wrong type.
     """
-    types_by_name = field_types(cls)
-    unknown = sorted(set(values) - set(types_by_name))
+    unknown = sorted(set(values) - set(types))
     if unknown:
         raise ValueError(
-            f"unknown option(s) {unknown} for {cls.__name__}; valid options: {', '.join(sorted(types_by_name))}"
+            f"unknown option(s) {unknown} for {owner}; valid options: {', '.join(sorted(types))}"
         )
-    return {name: coerce(value, types_by_name[name], name) for name, value in values.items()}
+    return {name: coerce(value, types[name], name) for name, value in values.items()}
+
+
+def checked_values(cls: type, values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` checked against the fields of the dataclass ``cls`` (:func:`check_values`)."""
+    return check_values(field_types(cls), values, cls.__name__)
 
 
 def build(cls: type[ConfigT], values: Mapping[str, Any]) -> ConfigT:
     """The dataclass ``cls`` made from a table of field values, each checked (:func:`checked_values`)."""
     return cls(**checked_values(cls, values))
-
-
-def apply_overrides(config: ConfigT, overrides: Mapping[str, Any]) -> ConfigT:
-    """A copy of the dataclass ``config`` with ``overrides`` validated and applied.
-
-    :raises ValueError: for an unknown field (listing the valid ones) or a value of the wrong type.
-    """
-    return dataclasses.replace(config, **checked_values(type(config), overrides))  # type: ignore[type-var]

@@ -11,10 +11,11 @@ preset              primitives      LTL encoder          waypoints
 ``hytl``            all five        Transformer          yes
 ==================  ==============  ===================  =========
 
-Defaults are MAPLE's hyperparameters (its paper and code): 256×256 ReLU networks, learning
-rate 3e-5, batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive call, one gradient step per 3
-low-level steps, 30k warm-up low-level steps, two auto-tuned temperatures with MAPLE's entropy
-schedule. The waypoint presets add the guidance term with the weight of the task
+Defaults are MAPLE's hyperparameters (its paper and code, :data:`MAPLE_HYPERPARAMETERS`):
+256×256 ReLU networks, learning rate 3e-5, batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive
+call, one gradient step per 3 low-level steps, 30k warm-up low-level steps, two auto-tuned
+temperatures with MAPLE's entropy schedule. A preset holds its method's fields and passes every
+other HybridSAC argument through unchanged (:class:`MethodPreset`). The waypoint presets add the guidance term with the weight of the task
 (:data:`WAYPOINT_SHAPING_WEIGHTS`).
 
 A *profile* is a named set of learning fields applied on top of a preset (:data:`PROFILES`):
@@ -32,9 +33,11 @@ setting for a few CPU cores, with the fixes that make learning dependable across
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import inspect
+import typing
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import gymnasium
 from gymnasium import spaces
@@ -53,11 +56,60 @@ WAYPOINT_SHAPING_WEIGHTS: dict[str, float] = {
 DEFAULT_WAYPOINT_SHAPING_WEIGHT = 2.0
 
 
+#: MAPLE's hyperparameters (its paper and code) where they differ from HybridSAC's defaults,
+#: which are SB3's SAC's: every preset starts from these.
+MAPLE_HYPERPARAMETERS: dict[str, Any] = {
+    "learning_rate": 3e-5,
+    "buffer_size": 1_000_000,
+    # MAPLE warms up for 30k low-level steps, about 3k primitive calls at ~10 low-level steps each.
+    "learning_starts": 3_000,
+    "batch_size": 1024,
+    "tau": 1e-3,
+    "gamma": 0.99,
+    # 1000 gradient steps per 3000-step epoch: about 3 per primitive call.
+    "low_level_steps_per_gradient_step": 3.0,
+    # 200 epochs of 1000 gradient steps (600k low-level steps).
+    "entropy_switch_steps": 200_000,
+}
+
+#: HybridSAC arguments no preset holds: :func:`make_model` derives them from the env and the
+#: method fields (``target_entropy`` is unused, kept for SAC's signature).
+DERIVED_ARGUMENTS = frozenset(
+    {
+        "self",
+        "policy",
+        "env",
+        "num_primitives",
+        "allowed_primitives",
+        "use_waypoints",
+        "waypoint_shaping_weight",
+        "policy_kwargs",
+        "target_entropy",
+        "_init_setup_model",
+    }
+)
+
+
+def hyperparameter_types() -> dict[str, Any]:
+    """Every :class:`~hytl_sb3.HybridSAC` argument a preset may hold, with its annotation.
+
+    This is the one list of the learner's options: a new ``HybridSAC`` argument is a preset
+    field, a profile entry, a ``hytl-train --name VALUE`` flag and a config-file key at once.
+    """
+    # SB3's GymEnv alias names VecEnv as a forward reference.
+    hints = typing.get_type_hints(HybridSAC.__init__, localns={"VecEnv": VecEnv})
+    parameters = inspect.signature(HybridSAC.__init__).parameters
+    return {name: hints[name] for name in parameters if name not in DERIVED_ARGUMENTS}
+
+
 @dataclass(frozen=True)
 class MethodPreset:
-    """A complete HybridSAC configuration of one of the paper's methods.
+    """One of the paper's methods: what it is, and the HybridSAC arguments it is trained with.
 
-    Method fields:
+    RL Zoo's pattern: the method fields below say what the policy sees and chooses (they become
+    ``policy_kwargs`` and the derived HybridSAC arguments); :attr:`hyperparameters` holds the
+    rest, passed to :class:`hytl_sb3.HybridSAC` unchanged, and each of them is documented there.
+    :meth:`with_fields` sets both kinds by name, as the command line and config files do.
 
     :param name: preset name
     :param primitives: primitive names the policy may choose (``None``: all of the env's)
@@ -68,52 +120,18 @@ class MethodPreset:
     :param ltl2action_kwargs: :class:`hytl_sb3.task_representation.LTL2ActionGNN` arguments
         (the token arities come from the env's vocabulary)
     :param n_waypoints: waypoints per episode (6; 4 for Peg Insertion)
-    :param way_dist: distance (m) at which guidance moves to the next waypoint (0.1)
     :param planner_hidden_dim: GRU hidden width (64)
     :param planner_learning_rate: learning rate of the planner
     :param waypoint_shaping_weight: weight of the waypoint guidance term added to the reward
         the learner sees (1 within ``way_dist`` of the current waypoint, else the decrease in
         distance to it); ``None``: the task's weight in :data:`WAYPOINT_SHAPING_WEIGHTS` for
         the waypoint presets, 0 for the others
-
-    Learning fields (SB3's names, passed to :class:`hytl_sb3.HybridSAC`):
-
-    :param learning_rate: learning rate of networks and temperatures (MAPLE: 3e-5)
-    :param buffer_size: replay buffer size (1e6)
-    :param learning_starts: random-action env steps (primitive calls) before learning; MAPLE
-        warms up for 30k low-level steps, about 3k primitive calls at ~10 low-level steps each
-    :param batch_size: minibatch size (1024)
-    :param tau: target critic update coefficient (1e-3)
-    :param gamma: discount per primitive call (0.99)
-    :param train_freq: env steps between updates
-    :param gradient_steps: gradient steps per update when ``low_level_steps_per_gradient_step``
-        is ``None`` (SB3's per-primitive-call ratio)
-    :param low_level_steps_per_gradient_step: the update ratio in low-level steps: MAPLE takes
-        1000 gradient steps per 3000-step epoch (3), about 3 per primitive call
-    :param ent_coef: ``"auto"`` or ``"auto_<init>"`` for both temperatures
-    :param discrete_entropy_scales: ``H̄_k = scale · ln K`` before/after the switch (0.97, 0.5);
-        left at the default, :func:`make_model` takes the second from the task's
-        ``discrete_entropy_factor`` when it has one (Peg Insertion: 0.375, MAPLE's)
-    :param continuous_entropy_targets: ``H̄_p`` before/after the switch (``None``: ``(0, −P)``)
-    :param entropy_switch_steps: gradient steps before the switch: MAPLE switches after 200
-        epochs of 1000 gradient steps (600k low-level steps)
-    :param ent_coef_learning_rate: learning rate of the temperatures (``None``: ``learning_rate``)
-    :param parameter_loss_weighting: ``"policy"`` (MAPLE: each primitive's parameters trained
-        with weight ``π_k``) or ``"uniform"`` (every allowed primitive's parameters equally)
-    :param target_expectation: ``"sample"`` (MAPLE: one sampled next primitive in the critic
-        target) or ``"exact"`` (the expectation over the next primitives)
-    :param discrete_entropy_backup: ``−α_k log π_k`` in the critic target (MAPLE: ``True``)
-    :param critic_layer_norm: LayerNorm in the Q-networks' hidden layers
-    :param max_grad_norm: gradient-norm clipping of the networks (``None``: off)
-    :param learning_rate_after_switch: the networks' learning rate after the entropy switch
-        (``None``: unchanged)
     :param net_arch: hidden layers of actor networks and Q-networks
     :param n_critics: number of Q-networks
     :param policy_kwargs: further :class:`hytl_sb3.HybridSACPolicy` arguments
-    :param seed: random seed
-    :param verbose: verbosity
-    :param device: torch device
-    :param tensorboard_log: tensorboard folder
+    :param hyperparameters: HybridSAC arguments by name (:func:`hyperparameter_types`), MAPLE's
+        by default (:data:`MAPLE_HYPERPARAMETERS`); an argument not given keeps HybridSAC's
+        default, e.g. ``discrete_entropy_scales=None``, the task's own scales
     """
 
     name: str
@@ -127,43 +145,60 @@ class MethodPreset:
         default_factory=lambda: {"hidden_dim": 32, "n_message_passing": 8, "output_dim": 32}
     )
     n_waypoints: int = 6
-    way_dist: float = 0.1
     planner_hidden_dim: int = 64
     planner_learning_rate: float = 3e-4
     waypoint_shaping_weight: float | None = None
-    learning_rate: float = 3e-5
-    buffer_size: int = 1_000_000
-    learning_starts: int = 3_000
-    batch_size: int = 1024
-    tau: float = 1e-3
-    gamma: float = 0.99
-    train_freq: int = 1
-    gradient_steps: int = 1
-    low_level_steps_per_gradient_step: float | None = 3.0
-    ent_coef: str = "auto"
-    discrete_entropy_scales: tuple[float, float] = (0.97, 0.5)
-    continuous_entropy_targets: tuple[float, float] | None = None
-    entropy_switch_steps: int = 200_000
-    ent_coef_learning_rate: float | None = None
-    parameter_loss_weighting: Literal["policy", "uniform"] = "policy"
-    target_expectation: Literal["sample", "exact"] = "sample"
-    discrete_entropy_backup: bool = True
-    critic_layer_norm: bool = False
-    max_grad_norm: float | None = None
-    learning_rate_after_switch: float | None = None
     net_arch: tuple[int, ...] = (256, 256)
     n_critics: int = 2
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
-    seed: int | None = None
-    verbose: int = 0
-    device: str = "auto"
-    tensorboard_log: str | None = None
+    hyperparameters: dict[str, Any] = field(default_factory=lambda: dict(MAPLE_HYPERPARAMETERS))
+
+    @classmethod
+    def method_field_types(cls) -> dict[str, Any]:
+        """The method fields (every dataclass field but ``name`` and ``hyperparameters``) and their types."""
+        hints = typing.get_type_hints(cls)
+        return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.name not in _NOT_SETTABLE}
+
+    @classmethod
+    def field_types(cls) -> dict[str, Any]:
+        """Every name :meth:`with_fields` accepts: the method fields and the HybridSAC arguments."""
+        return {**cls.method_field_types(), **hyperparameter_types()}
+
+    def with_fields(self, values: Mapping[str, Any]) -> MethodPreset:
+        """A copy with method fields and HybridSAC arguments set by name.
+
+        Values are taken as given (HybridSAC checks its own arguments); text from a command line
+        or a file is converted first by :func:`hytl_sb3.config.check_values` against
+        :meth:`field_types`.
+
+        :raises ValueError: for a name that is neither, listing the valid ones
+        """
+        method_names = self.method_field_types()
+        learner_names = hyperparameter_types()
+        unknown = sorted(set(values) - set(method_names) - set(learner_names))
+        if unknown:
+            valid = sorted({*method_names, *learner_names})
+            raise ValueError(f"unknown preset field(s) {unknown}; valid fields: {', '.join(valid)}")
+        method = {name: value for name, value in values.items() if name in method_names}
+        learner = {name: value for name, value in values.items() if name in learner_names}
+        return dataclasses.replace(self, **method, hyperparameters={**self.hyperparameters, **learner})
+
+    def fields(self) -> dict[str, Any]:
+        """The preset as one flat table: ``name``, the method fields, then the HybridSAC arguments."""
+        method = {name: getattr(self, name) for name in self.method_field_types()}
+        return {"name": self.name, **method, **self.hyperparameters}
+
+
+_NOT_SETTABLE = ("name", "hyperparameters")
 
 
 PRESETS: dict[str, MethodPreset] = {
     # atomic reads 5 of the 8 parameter slots (Δxyz, Δyaw, gripper): its second-phase target is −5.
     "sac": MethodPreset(
-        "sac", primitives=("atomic",), ltl_encoder=None, continuous_entropy_targets=(0.0, -5.0)
+        "sac",
+        primitives=("atomic",),
+        ltl_encoder=None,
+        hyperparameters={**MAPLE_HYPERPARAMETERS, "continuous_entropy_targets": (0.0, -5.0)},
     ),
     "maple": MethodPreset("maple", ltl_encoder=None),
     "maple-way": MethodPreset("maple-way", ltl_encoder=None, use_waypoints=True),
@@ -221,6 +256,7 @@ def get_preset(preset: str | MethodPreset, profile: str = "paper", **overrides: 
     """The preset of that name (or the given one), with a profile's fields, then ``overrides``.
 
     :param profile: a name of :data:`PROFILES`
+    :param overrides: method fields and HybridSAC arguments (:meth:`MethodPreset.with_fields`)
     :raises ValueError: unknown preset, profile or field, with the valid ones
     """
     if isinstance(preset, str):
@@ -229,11 +265,7 @@ def get_preset(preset: str | MethodPreset, profile: str = "paper", **overrides: 
         preset = PRESETS[preset]
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid profiles: {', '.join(PROFILES)}")
-    valid = {f.name for f in dataclasses.fields(MethodPreset)} - {"name"}
-    unknown = sorted(set(overrides) - valid)
-    if unknown:
-        raise ValueError(f"unknown preset field(s) {unknown}; valid fields: {', '.join(sorted(valid))}")
-    return dataclasses.replace(preset, **{**PROFILES[profile], **overrides})
+    return preset.with_fields({**PROFILES[profile], **overrides})
 
 
 def waypoint_shaping_weight(config: MethodPreset, env_id: str | None) -> float:
@@ -261,8 +293,8 @@ def make_model(
     :param profile: a name of :data:`PROFILES` applied before ``overrides``
     :param env: an env id, an env with the Tuple hybrid action (wrapped in
         ``FlattenHybridAction`` here), one already flattened, or a VecEnv of flattened envs
-    :param overrides: preset fields, SB3's argument names included (``learning_rate``,
-        ``batch_size``, ``learning_starts``, ``seed``, ...)
+    :param overrides: method fields and HybridSAC arguments (``learning_rate``, ``batch_size``,
+        ``learning_starts``, ``seed``, ...; :meth:`MethodPreset.with_fields`)
     :return: the model, ready to ``learn``
     """
     config = get_preset(preset, profile, **overrides)
@@ -274,13 +306,6 @@ def make_model(
         env = flatten_env(env, config.primitives)
 
     facts = env_facts(env)
-    # A task's own discrete entropy factor (MAPLE: 0.375 for Peg Insertion) replaces the default
-    # second-phase scale unless the scales were set explicitly.
-    factor = facts.discrete_entropy_factor
-    default_scales = MethodPreset.__dataclass_fields__["discrete_entropy_scales"].default
-    if factor is not None and config.discrete_entropy_scales == default_scales:
-        config = dataclasses.replace(config, discrete_entropy_scales=(default_scales[0], factor))
-
     names = facts.primitive_names
     num_primitives = facts.num_primitives
     allowed = None
@@ -310,40 +335,17 @@ def make_model(
     return HybridSAC(
         "MultiInputPolicy",
         env,
-        learning_rate=config.learning_rate,
-        buffer_size=config.buffer_size,
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=config.tau,
-        gamma=config.gamma,
-        train_freq=config.train_freq,
-        gradient_steps=config.gradient_steps,
-        ent_coef=config.ent_coef,
         num_primitives=num_primitives,
         allowed_primitives=allowed,
-        discrete_entropy_scales=config.discrete_entropy_scales,
-        continuous_entropy_targets=config.continuous_entropy_targets,
-        entropy_switch_steps=config.entropy_switch_steps,
         use_waypoints=config.use_waypoints,
-        way_dist=config.way_dist,
         waypoint_shaping_weight=waypoint_shaping_weight(config, facts.env_id),
-        low_level_steps_per_gradient_step=config.low_level_steps_per_gradient_step,
-        ent_coef_learning_rate=config.ent_coef_learning_rate,
-        parameter_loss_weighting=config.parameter_loss_weighting,
-        target_expectation=config.target_expectation,
-        discrete_entropy_backup=config.discrete_entropy_backup,
-        critic_layer_norm=config.critic_layer_norm,
-        max_grad_norm=config.max_grad_norm,
-        learning_rate_after_switch=config.learning_rate_after_switch,
         policy_kwargs=policy_kwargs,
-        seed=config.seed,
-        verbose=config.verbose,
-        device=config.device,
-        tensorboard_log=config.tensorboard_log,
+        **config.hyperparameters,
     )
 
 
 __all__ = [
+    "MAPLE_HYPERPARAMETERS",
     "PRESETS",
     "PROFILES",
     "WAYPOINT_SHAPING_WEIGHTS",
@@ -352,6 +354,7 @@ __all__ = [
     "env_facts",
     "flatten_env",
     "get_preset",
+    "hyperparameter_types",
     "make_model",
     "waypoint_shaping_weight",
 ]

@@ -6,8 +6,9 @@
     hytl-train --resume runs/stack-maple
 
 ``--steps`` counts **low-level** environment steps (controller steps, the paper's x-axis); the
-logs record both low-level steps and primitive calls. Any field of the preset dataclass
-(:class:`hytl_sb3.presets.MethodPreset`) can be overridden as ``--field-name VALUE`` or in a
+logs record both low-level steps and primitive calls. Any field of the preset
+(:class:`hytl_sb3.presets.MethodPreset`: its method fields and every :class:`hytl_sb3.HybridSAC`
+argument) can be overridden as ``--field-name VALUE`` or in a
 TOML/YAML ``--config`` file (command line wins); the file may also hold this command's own
 options (``steps``, ``seed``, ``n_envs``, ...).
 """
@@ -35,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hytl-train",
         description=__doc__.split("\n\n")[0].split(": ", 1)[1],
-        epilog="Any preset field may be given as --field-name VALUE (see hytl_sb3.presets.MethodPreset).",
+        epilog="Any preset field or HybridSAC argument may be given as --name VALUE "
+        "(see hytl_sb3.presets.MethodPreset and hytl_sb3.HybridSAC).",
     )
     add_options(parser, RunOptions, skip=("env_kwargs",))
     parser.add_argument(

@@ -67,6 +67,20 @@ def env_facts(env: gymnasium.Env | VecEnv) -> EnvFacts:
     )
 
 
+#: MAPLE's discrete entropy scales ``(start, end)``: ``H̄_k = scale · ln K`` before/after the switch.
+MAPLE_DISCRETE_ENTROPY_SCALES = (0.97, 0.5)
+
+
+def task_discrete_entropy_scales(env: gymnasium.Env | VecEnv | None) -> tuple[float, float]:
+    """MAPLE's scales, the second replaced by the env's ``discrete_entropy_factor`` if it has one.
+
+    Any env (or none) is accepted: one that declares no factor gets MAPLE's scales.
+    """
+    start, end = MAPLE_DISCRETE_ENTROPY_SCALES
+    factor = None if env is None else _read(env, "discrete_entropy_factor")
+    return (start, end if factor is None else float(factor))
+
+
 def _read(env: gymnasium.Env | VecEnv, name: str) -> Any:
     """An attribute of the env or of one of its wrappers, ``None`` where none has it.
 

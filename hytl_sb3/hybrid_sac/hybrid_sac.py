@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import collections
 from copy import deepcopy
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, Literal, TypeVar, get_args
 
 import numpy as np
 import torch as th
@@ -18,7 +18,8 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from hytl_envs.env import EEF_POS
-from hytl_sb3.hybrid_sac.env_facts import env_facts
+from hytl_sb3.hybrid_sac.buffers import DictNStepReplayBuffer
+from hytl_sb3.hybrid_sac.env_facts import env_facts, task_discrete_entropy_scales
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
 from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, end_effector_positions, with_waypoint
 from hytl_sb3.task_representation import WAYPOINT_DIM, WAYPOINT_KEY
@@ -27,8 +28,10 @@ from hytl_sb3.waypoint_planning import WaypointGuidance
 SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
 
 #: Values of ``parameter_loss_weighting`` and ``target_expectation`` (MAPLE's first).
-PARAMETER_LOSS_WEIGHTINGS = ("policy", "uniform")
-TARGET_EXPECTATIONS = ("sample", "exact")
+ParameterLossWeighting = Literal["policy", "uniform"]
+TargetExpectation = Literal["sample", "exact"]
+PARAMETER_LOSS_WEIGHTINGS: tuple[str, ...] = get_args(ParameterLossWeighting)
+TARGET_EXPECTATIONS: tuple[str, ...] = get_args(TargetExpectation)
 
 
 def _low_level_steps(info: dict[str, Any]) -> int:
@@ -92,7 +95,9 @@ class HybridSAC(SAC):
     :param target_entropy: unused, kept for SAC's signature (see the entropy arguments below)
     :param num_primitives: ``K``; inferred from the env's ``primitive_names`` (:func:`env_facts`)
     :param allowed_primitives: primitive indices the policy may choose (``None``: all)
-    :param discrete_entropy_scales: ``(start, end)`` factors of ``ln K_allowed`` in ``H̄_k``
+    :param discrete_entropy_scales: ``(start, end)`` factors of ``ln K_allowed`` in ``H̄_k``;
+        ``None``: MAPLE's ``(0.97, 0.5)``, the second replaced by the task's
+        ``discrete_entropy_factor`` where the env declares one (Peg Insertion: 0.375)
     :param continuous_entropy_targets: ``(start, end)`` of ``H̄_p``; ``None`` = ``(0, −P)``
     :param entropy_switch_steps: gradient steps after which the targets switch from start to end
     :param use_waypoints: plan waypoints and append the current one to the observation
@@ -129,6 +134,9 @@ class HybridSAC(SAC):
     :param max_grad_norm: clip the norm of the networks' gradient at each step (``None``: off)
     :param learning_rate_after_switch: learning rate of the networks once the entropy targets
         switch (``None``: unchanged)
+    :param n_steps: transitions (primitive calls) summed in the critic target's return, with
+        ``γ^n`` on the bootstrapped value (:class:`~hytl_sb3.hybrid_sac.buffers.DictNStepReplayBuffer`);
+        1: the one-step target (MAPLE)
     :param stats_window_size: window of the rollout statistics
     :param tensorboard_log: tensorboard log folder (``None``: no tensorboard)
     :param policy_kwargs: keyword arguments of :class:`HybridSACPolicy`
@@ -165,7 +173,7 @@ class HybridSAC(SAC):
         target_entropy: str | float = "auto",
         num_primitives: int | None = None,
         allowed_primitives: list[int] | None = None,
-        discrete_entropy_scales: tuple[float, float] = (0.97, 0.5),
+        discrete_entropy_scales: tuple[float, float] | None = None,
         continuous_entropy_targets: tuple[float, float] | None = None,
         entropy_switch_steps: int = 200_000,
         use_waypoints: bool = False,
@@ -176,12 +184,13 @@ class HybridSAC(SAC):
         planner_baseline_window: int = 100,
         low_level_steps_per_gradient_step: float | None = None,
         ent_coef_learning_rate: float | None = None,
-        parameter_loss_weighting: str = "policy",
-        target_expectation: str = "sample",
+        parameter_loss_weighting: ParameterLossWeighting = "policy",
+        target_expectation: TargetExpectation = "sample",
         discrete_entropy_backup: bool = True,
         critic_layer_norm: bool = False,
         max_grad_norm: float | None = None,
         learning_rate_after_switch: float | None = None,
+        n_steps: int = 1,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -210,6 +219,7 @@ class HybridSAC(SAC):
             ent_coef=ent_coef,
             target_update_interval=target_update_interval,
             target_entropy=target_entropy,
+            n_steps=n_steps,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
@@ -222,6 +232,8 @@ class HybridSAC(SAC):
             raise TypeError(f"HybridSAC needs a Dict observation space, got {self.observation_space}")
         if num_primitives is None and self.env is not None:
             num_primitives = env_facts(self.env).num_primitives
+        if discrete_entropy_scales is None:
+            discrete_entropy_scales = task_discrete_entropy_scales(self.env)
         self.num_primitives = num_primitives
         self.allowed_primitives = allowed_primitives
         self.discrete_entropy_scales = tuple(discrete_entropy_scales)
@@ -281,7 +293,16 @@ class HybridSAC(SAC):
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         policy_space = self.policy_observation_space()
-        if self.replay_buffer_class is None:
+        if self.n_steps < 1:
+            raise ValueError(f"n_steps must be 1 or more, got {self.n_steps}")
+        if self.replay_buffer_class is None and self.n_steps > 1:
+            self.replay_buffer_class = DictNStepReplayBuffer
+            self.replay_buffer_kwargs = {
+                "n_steps": self.n_steps,
+                "gamma": self.gamma,
+                **self.replay_buffer_kwargs,
+            }
+        elif self.replay_buffer_class is None:
             self.replay_buffer_class = DictReplayBuffer
         if self.replay_buffer is None:
             self.replay_buffer = self.replay_buffer_class(
@@ -560,7 +581,8 @@ class HybridSAC(SAC):
         for gradient_step in range(gradient_steps):
             target_discrete, target_continuous = self.target_entropies()
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            discounts = data.discounts if data.discounts is not None else self.gamma
+            # n-step samples carry γ^m per transition ([batch, 1], as the rewards)
+            discounts = data.discounts.flatten() if data.discounts is not None else self.gamma
             # One extractor pass over observations and next observations: the distinct formulas
             # of both are encoded once (unique-row batching).
             both = {

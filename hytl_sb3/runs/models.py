@@ -74,7 +74,7 @@ def read_run(
         options = options.resolved()
         if not isinstance(config.get("preset"), dict):
             raise RunError("config.json has no preset table")
-        preset = preset_from_json(config["preset"])
+        preset = preset_from_json(config["preset"], version=config.get("preset_version", 1))
     except RunError as error:
         raise RunError(f"{run}: {error}") from error
     return config, options, preset, run_id

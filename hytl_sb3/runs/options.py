@@ -2,7 +2,8 @@
 
 :class:`RunOptions` is what ``hytl-train`` builds from its command line and ``--config`` file,
 what a sweep builds from its grid file, and what ``config.json`` records. The preset's own fields
-(:class:`hytl_sb3.presets.MethodPreset`) are separate: they configure the method, these the run.
+(:class:`hytl_sb3.presets.MethodPreset`: the method fields and the HybridSAC arguments) are
+separate: they configure the method, these the run.
 """
 
 from __future__ import annotations
@@ -16,12 +17,16 @@ from importlib import metadata
 from typing import Any, Literal
 
 from hytl_envs.registration import ENV_IDS
-from hytl_sb3.config import apply_overrides, build, field_types
+from hytl_sb3.config import build, check_values, field_types
 from hytl_sb3.presets import PRESETS, PROFILES, MethodPreset, get_preset
 from hytl_sb3.runs.folder import RunError
 
 #: Preset fields a run sets itself (a user may not override them).
-RESERVED_PRESET_FIELDS = ("name", "seed", "tensorboard_log", "verbose")
+RESERVED_PRESET_FIELDS = ("seed", "tensorboard_log", "verbose")
+#: ``config.json``'s ``preset_version``: 2 records the preset as :meth:`MethodPreset.fields`
+#: writes it; a run without it (version 1) recorded MAPLE's discrete entropy scales where it
+#: meant the task's own.
+PRESET_VERSION = 2
 #: Packages whose versions are saved with every run.
 VERSIONED_PACKAGES = (
     "hytl",
@@ -163,18 +168,36 @@ class RunOptions:
         if reserved:
             raise RunError(f"preset field(s) {reserved} are set by the run itself")
         try:
-            preset = apply_overrides(get_preset(check_preset(self.algo), self.profile), overrides)
+            preset = with_overrides(get_preset(check_preset(self.algo), self.profile), overrides)
         except ValueError as error:
             raise RunError(str(error)) from error
-        return dataclasses.replace(preset, seed=self.seed)
+        return preset.with_fields({"seed": self.seed})
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
+def preset_field_types() -> dict[str, Any]:
+    """The preset fields a user may set, with their types: the method fields and the HybridSAC
+    arguments (:meth:`MethodPreset.field_types`) but :data:`RESERVED_PRESET_FIELDS`."""
+    return {
+        name: annotation
+        for name, annotation in MethodPreset.field_types().items()
+        if name not in RESERVED_PRESET_FIELDS
+    }
+
+
 def preset_field_names() -> list[str]:
-    """The preset fields a user may set (every field but :data:`RESERVED_PRESET_FIELDS`)."""
-    return sorted(set(field_types(MethodPreset)) - set(RESERVED_PRESET_FIELDS))
+    """The names of :func:`preset_field_types`, sorted."""
+    return sorted(preset_field_types())
+
+
+def with_overrides(preset: MethodPreset, overrides: Mapping[str, Any]) -> MethodPreset:
+    """The preset with ``overrides`` from a command line or a file, each checked and converted.
+
+    :raises ValueError: for an unknown field (listing the valid ones) or a value of the wrong type.
+    """
+    return preset.with_fields(check_values(preset_field_types(), overrides, "the preset"))
 
 
 def check_env_id(env_id: str | None) -> str:
@@ -206,16 +229,27 @@ def package_versions() -> dict[str, str]:
 
 
 def preset_to_json(preset: MethodPreset) -> dict[str, Any]:
-    """A preset as JSON-friendly values (tuples become lists)."""
-    return json.loads(json.dumps(dataclasses.asdict(preset)))
+    """A preset as one flat table of JSON-friendly values (:meth:`MethodPreset.fields`)."""
+    return json.loads(json.dumps(preset.fields()))
 
 
-def preset_from_json(values: dict[str, Any]) -> MethodPreset:
+def preset_from_json(values: Mapping[str, Any], version: int = PRESET_VERSION) -> MethodPreset:
     """The inverse of :func:`preset_to_json` (lists become the tuples the fields declare).
 
+    Exactly the recorded HybridSAC arguments are passed on; one a run did not record keeps
+    HybridSAC's default.
+
+    :param version: the run's ``preset_version`` (:data:`PRESET_VERSION`)
     :raises RunError: for an unknown field or a value of the wrong type.
     """
+    values = dict(values)
+    name = values.pop("name", None)
+    if not isinstance(name, str):
+        raise RunError("the run's recorded preset has no name")
+    if version < 2 and values.get("discrete_entropy_scales") in ([0.97, 0.5], (0.97, 0.5)):
+        del values["discrete_entropy_scales"]  # version 1 recorded the default for the task's own
     try:
-        return build(MethodPreset, values)
+        checked = check_values(MethodPreset.field_types(), values, "the run's recorded preset")
+        return MethodPreset(name, hyperparameters={}).with_fields(checked)
     except ValueError as error:
         raise RunError(f"the run's recorded preset: {error}") from error

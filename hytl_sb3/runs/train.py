@@ -8,7 +8,6 @@ once and keeps the previous checkpoint).
 
 from __future__ import annotations
 
-import dataclasses
 import datetime
 import shutil
 import signal
@@ -37,7 +36,7 @@ from hytl_sb3.runs.demos import add_demonstrations
 from hytl_sb3.runs.envs import make_vec_env
 from hytl_sb3.runs.folder import RunError, RunFolder
 from hytl_sb3.runs.models import read_run, report_skipped
-from hytl_sb3.runs.options import RunOptions, package_versions, preset_to_json
+from hytl_sb3.runs.options import PRESET_VERSION, RunOptions, package_versions, preset_to_json
 
 #: Periodic evaluations start their episodes from ``EVAL_SEED_OFFSET + seed``.
 EVAL_SEED_OFFSET = 10_000
@@ -92,7 +91,7 @@ def train_run(
     :raises Interrupted: when a signal stopped training (a checkpoint was written)
     """
     options = options.resolved()
-    preset = dataclasses.replace(preset, seed=options.seed)
+    preset = preset.with_fields({"seed": options.seed})
     created = not run.path.exists()
     try:
         with run.lock():
@@ -112,6 +111,7 @@ def train_run(
                 "algo": preset.name,
                 "run_id": uuid.uuid4().hex,
                 "preset": preset_to_json(preset),
+                "preset_version": PRESET_VERSION,
                 "versions": package_versions(),
                 "command": list(command if command is not None else sys.argv),
                 "created": _now(),

@@ -34,9 +34,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hytl_sb3.config import apply_overrides, coerce, field_types, load_config_file
+from hytl_sb3.config import coerce, field_types, load_config_file
 from hytl_sb3.runs import RunError, RunFolder, RunOptions
-from hytl_sb3.runs.options import check_env_id, check_preset, preset_field_names
+from hytl_sb3.runs.options import check_env_id, check_preset, preset_field_names, with_overrides
 
 #: The run options that come from the grid (methods × tasks × seeds), never from a table.
 GRID_OPTIONS = ("env", "algo", "seed")
@@ -170,7 +170,7 @@ def check_trial_options(options: Mapping[str, Any], method: str, where: str) -> 
         for key, value in options.items():
             if key in TRIAL_OPTION_TYPES:
                 checked[key] = coerce(value, TRIAL_OPTION_TYPES[key], key)
-        apply_overrides(check_preset(method), preset_overrides)
+        with_overrides(check_preset(method), preset_overrides)
     except ValueError as error:
         raise RunError(f"{where}: {error}") from error
     return {**checked, **preset_overrides}

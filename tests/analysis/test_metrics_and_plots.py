@@ -20,7 +20,7 @@ from hytl_sb3.analysis.plots import (
     plot_curve_grid,
 )
 from hytl_sb3.analysis.summaries import CURVE_COLUMNS, mean_on_evaluation_steps, summarise, write_tables
-from hytl_sb3.config import apply_overrides, load_config_file
+from hytl_sb3.config import build, load_config_file
 from hytl_sb3.metrics import (
     compositionality_score,
     cut_at_success,
@@ -136,22 +136,22 @@ class _Config:
 
 
 def test_overrides_are_validated_and_converted() -> None:
-    config = apply_overrides(_Config(), {"learning_rate": "1e-3", "batch_size": "64", "waypoints": "true"})
+    config = build(_Config, {"learning_rate": "1e-3", "batch_size": "64", "waypoints": "true"})
     assert config == _Config(learning_rate=1e-3, batch_size=64, waypoints=True)
-    assert apply_overrides(_Config(), {"net_arch": "64,64"}).net_arch == (64, 64)
-    assert apply_overrides(_Config(), {"target": "none"}).target is None
+    assert build(_Config, {"net_arch": "64,64"}).net_arch == (64, 64)
+    assert build(_Config, {"target": "none"}).target is None
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['lr'\].*valid options: batch_size"):
-        apply_overrides(_Config(), {"lr": 1})
+        build(_Config, {"lr": 1})
     with pytest.raises(ValueError, match="batch_size: expected an integer"):
-        apply_overrides(_Config(), {"batch_size": "many"})
+        build(_Config, {"batch_size": "many"})
 
 
 def test_config_files(tmp_path: Path) -> None:
     (tmp_path / "a.toml").write_text("batch_size = 32\nnet_arch = [64, 64]\n")
     (tmp_path / "a.yaml").write_text("batch_size: 32\nwaypoints: yes\n")
     (tmp_path / "bad.toml").write_text("batch_size = \n")
-    assert apply_overrides(_Config(), load_config_file(tmp_path / "a.toml")).net_arch == (64, 64)
-    assert apply_overrides(_Config(), load_config_file(tmp_path / "a.yaml")).waypoints is True
+    assert build(_Config, load_config_file(tmp_path / "a.toml")).net_arch == (64, 64)
+    assert build(_Config, load_config_file(tmp_path / "a.yaml")).waypoints is True
     with pytest.raises(ValueError, match="does not parse"):
         load_config_file(tmp_path / "bad.toml")
     with pytest.raises(ValueError, match="does not exist"):

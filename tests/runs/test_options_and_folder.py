@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import pytest
 
 from hytl_sb3.cli.train import build_parser
 from hytl_sb3.runs import RunError, RunFolder, RunOptions, find_runs
+from hytl_sb3.runs.options import preset_from_json, preset_to_json
 from hytl_sb3.sweep.grid import GRID_OPTIONS, TRIAL_OPTION_TYPES
 
 
@@ -48,7 +50,13 @@ def test_from_mapping_checks_keys_and_types() -> None:
 def test_preset_applies_profile_overrides_and_the_run_seed() -> None:
     options = RunOptions(env="HyTL-Lift-v0", algo="maple", profile="cpu", steps=10, seed=3)
     preset = options.preset({"batch_size": "64"})
-    assert (preset.name, preset.seed, preset.batch_size, preset.learning_rate) == ("maple", 3, 64, 3e-4)
+    learner = preset.hyperparameters
+    assert (preset.name, learner["seed"], learner["batch_size"], learner["learning_rate"]) == (
+        "maple",
+        3,
+        64,
+        3e-4,
+    )
     with pytest.raises(RunError, match="set by the run itself"):
         options.preset({"seed": 1})
     with pytest.raises(RunError, match="batch_sise"):
@@ -108,3 +116,18 @@ def test_find_runs_searches_below_the_paths(tmp_path: Path) -> None:
 def test_run_options_are_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         RunOptions().steps = 3  # type: ignore[misc]
+
+
+def test_recorded_presets_read_back_exactly() -> None:
+    options = RunOptions(env="HyTL-Lift-v0", algo="hytl", profile="cpu", steps=10, seed=3)
+    preset = options.preset({"discrete_entropy_scales": "0.97,0.5", "target_update_interval": "2"})
+    recorded = json.loads(json.dumps(preset_to_json(preset)))
+    assert recorded["batch_size"] == 256 and recorded["target_update_interval"] == 2
+    assert preset_from_json(recorded) == preset
+    # Version 1 records held MAPLE's scales where the run used the task's own: read as the default.
+    legacy = preset_from_json(recorded, version=1)
+    assert "discrete_entropy_scales" not in legacy.hyperparameters
+    with pytest.raises(RunError, match=r"recorded preset.*bogus"):
+        preset_from_json({**recorded, "bogus": 1})
+    with pytest.raises(RunError, match="batch_size: expected an integer"):
+        preset_from_json({**recorded, "batch_size": "many"})

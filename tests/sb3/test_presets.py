@@ -13,6 +13,7 @@ from hytl_sb3.presets import (
     MethodPreset,
     env_facts,
     get_preset,
+    hyperparameter_types,
     make_model,
     waypoint_shaping_weight,
 )
@@ -42,7 +43,9 @@ def test_the_six_methods_are_documented_dataclasses() -> None:
     }
     assert dataclasses.is_dataclass(MethodPreset) and MethodPreset.__doc__
     hytl = PRESETS["hytl"]
-    assert (hytl.learning_rate, hytl.batch_size, hytl.tau, hytl.net_arch) == (3e-5, 1024, 1e-3, (256, 256))
+    assert hytl.net_arch == (256, 256)
+    learner = hytl.hyperparameters
+    assert (learner["learning_rate"], learner["batch_size"], learner["tau"]) == (3e-5, 1024, 1e-3)
 
 
 def test_make_model_builds_each_preset_with_overrides(fake_env_class) -> None:
@@ -102,17 +105,35 @@ def test_a_tasks_discrete_entropy_factor_sets_the_second_phase_target(fake_env_c
     assert make_model("maple", PegLikeEnv(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.375)
     explicit = make_model("maple", PegLikeEnv(), seed=0, discrete_entropy_scales=(0.9, 0.6), **TINY)
     assert explicit.discrete_entropy_scales == (0.9, 0.6)
+    # MAPLE's own scales, given explicitly, are kept on a task with its own factor.
+    maples = make_model("maple", PegLikeEnv(), seed=0, discrete_entropy_scales=(0.97, 0.5), **TINY)
+    assert maples.discrete_entropy_scales == (0.97, 0.5)
     assert make_model("maple", make_env(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.5)
 
 
+def test_every_hybrid_sac_argument_is_a_preset_field_passed_unchanged(fake_env_class) -> None:
+    # target_update_interval and planner_baseline_window are named nowhere in the presets module.
+    types = hyperparameter_types()
+    assert {"target_update_interval", "planner_baseline_window", "critic_layer_norm"} <= set(types)
+    assert not {"env", "policy", "num_primitives", "policy_kwargs", "use_waypoints"} & set(types)
+    preset = get_preset("hytl", target_update_interval=2, planner_baseline_window=7)
+    assert preset.hyperparameters["target_update_interval"] == 2
+    model = make_model(preset, fake_env_class(), seed=1, **TINY)
+    assert (model.target_update_interval, model.planner_baseline_window) == (2, 7)
+    with pytest.raises(ValueError, match=r"unknown preset field\(s\) \['batch_sise'\].*batch_size"):
+        get_preset("hytl", batch_sise=3)
+
+
 def test_profiles_apply_before_the_callers_overrides() -> None:
-    paper = get_preset("hytl")
-    assert paper.batch_size == 1024 and paper.low_level_steps_per_gradient_step == 3.0
-    assert paper.entropy_switch_steps == 200_000 and paper.learning_rate == 3e-5
+    paper = get_preset("hytl").hyperparameters
+    assert paper["batch_size"] == 1024 and paper["low_level_steps_per_gradient_step"] == 3.0
+    assert paper["entropy_switch_steps"] == 200_000 and paper["learning_rate"] == 3e-5
     cpu = get_preset("hytl", "cpu")
-    assert {name: getattr(cpu, name) for name in PROFILES["cpu"]} == PROFILES["cpu"]
+    assert {name: cpu.hyperparameters[name] for name in PROFILES["cpu"]} == PROFILES["cpu"]
     assert cpu.use_waypoints and cpu.ltl_encoder == "transformer"  # the method is untouched
-    assert get_preset("hytl", "cpu", batch_size=64).batch_size == 64
+    assert get_preset("hytl", "cpu", batch_size=64).hyperparameters["batch_size"] == 64
+    for profile in PROFILES.values():
+        assert set(profile) <= set(hyperparameter_types())
     with pytest.raises(ValueError, match="valid profiles: paper, cpu"):
         get_preset("hytl", "gpu")
 
