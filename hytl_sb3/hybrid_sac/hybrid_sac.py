@@ -20,9 +20,9 @@ from torch.nn import functional as F
 from hytl_envs.env import EEF_POS
 from hytl_sb3.hybrid_sac.env_facts import env_facts
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
-from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, end_effector_positions, with_waypoint
+from hytl_sb3.hybrid_sac.waypoint_inference import WaypointInference
+from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, with_waypoint
 from hytl_sb3.task_representation import WAYPOINT_DIM, WAYPOINT_KEY
-from hytl_sb3.waypoint_planning import WaypointGuidance
 
 SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
 
@@ -70,7 +70,16 @@ class HybridSAC(SAC):
     :class:`~hytl_sb3.hybrid_sac.waypoint_rollout.WaypointRollout`'s. :meth:`predict` does the
     same from the ``state``/``episode_start`` arguments, as a recurrent policy does, so
     ``evaluate_policy`` works unchanged; without ``state`` every call plans afresh from the
-    given observation (:meth:`waypoint_observation`).
+    given observation (:meth:`waypoint_observation`); that side is
+    :class:`~hytl_sb3.hybrid_sac.waypoint_inference.WaypointInference`'s.
+
+    :meth:`save` and :meth:`load` are SB3's: the model as an SB3 zip file. SB3 writes attributes
+    it cannot store as JSON (schedules, spaces, ...) pickled into the zip's ``data`` entry and
+    unpickles them on :meth:`load`, which can run code from the file: **load only files you
+    trust**. The command-line tools never load zip files: they rebuild the model from a run's
+    ``config.json`` and read its checkpoints' plain tensors (:mod:`hytl_sb3.runs.checkpoints`);
+    to read a run folder from elsewhere, use :func:`hytl_sb3.runs.models.load_run_model`, which
+    unpickles nothing.
 
     :param policy: the policy model (``"MultiInputPolicy"``)
     :param env: the environment (Dict observation, flattened hybrid ``Box`` action)
@@ -379,9 +388,6 @@ class HybridSAC(SAC):
         """``(n_envs, n_waypoints, 3)`` plans of the training envs (``None`` before learning)."""
         return None if self._waypoint_rollout is None else self._waypoint_rollout.last_waypoints
 
-    def _eef(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        return end_effector_positions(observation, self.eef_key, self.eef_slice)
-
     def plan_waypoints(
         self, observation: dict[str, np.ndarray], deterministic: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -389,18 +395,7 @@ class HybridSAC(SAC):
 
         :return: ``(n, n_waypoints, 3)`` waypoints and their ``(n,)`` log-probabilities
         """
-        assert self.policy.planner is not None
-        obs_tensor, _ = self.policy.obs_to_tensor(
-            {key: observation[key] for key in self.observation_space.spaces}
-        )
-        with th.no_grad():
-            context = self.policy.planner_context(obs_tensor)
-            start = th.as_tensor(self._eef(observation), device=self.device)
-            waypoints, log_prob = self.policy.planner.sample(context, start, deterministic=deterministic)
-        return waypoints.cpu().numpy(), log_prob.cpu().numpy()
-
-    def _plan(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        return self.plan_waypoints(observation)[0]
+        return self._inference().plan(observation, deterministic)
 
     def _setup_learn(
         self,
@@ -418,7 +413,7 @@ class HybridSAC(SAC):
         if rollout is not None and (self._last_obs is not last_obs or not rollout.started):
             # New episodes (start of learning or reset envs): plan every training env.
             assert isinstance(self._last_obs, dict)
-            rollout.start(self._last_obs, self._plan(self._last_obs))
+            rollout.start(self._last_obs, self._inference().sample(self._last_obs))
         return result
 
     def waypoint_observation(
@@ -436,26 +431,7 @@ class HybridSAC(SAC):
         :param deterministic: use the planner's means instead of sampling
         :return: the vectorised observation with :data:`WAYPOINT_KEY` and the next ``state``
         """
-        single = np.asarray(observation[self.eef_key]).shape == self.observation_space[self.eef_key].shape
-        batch = {
-            key: np.asarray(value)[None] if single else np.asarray(value)
-            for key, value in observation.items()
-        }
-        n_envs = len(batch[self.eef_key])
-        if state is None:
-            guidance = WaypointGuidance(self.plan_waypoints(batch, deterministic)[0], self.way_dist)
-        else:
-            guidance = WaypointGuidance(state[0], self.way_dist)
-            guidance.index = np.array(state[1], dtype=np.int64)
-            starting = (
-                np.ones(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
-            )
-            if starting.any():
-                new_plans = self.plan_waypoints(batch, deterministic)[0]
-                for env_index in np.flatnonzero(starting):
-                    guidance.restart(env_index, new_plans[env_index])
-        guidance.advance(self._eef(batch))
-        return with_waypoint(batch, guidance.current()), (guidance.plans, guidance.index.copy())
+        return self._inference().observation(observation, state, episode_start, deterministic)  # type: ignore[arg-type]
 
     def predict(
         self,
@@ -475,12 +451,13 @@ class HybridSAC(SAC):
         if not self.use_waypoints or WAYPOINT_KEY in observation:
             return self.policy.predict(observation, state, episode_start, deterministic)
         assert isinstance(observation, dict)
-        single = np.asarray(observation[self.eef_key]).shape == self.observation_space[self.eef_key].shape
-        policy_observation, next_state = self.waypoint_observation(
-            observation, state, episode_start, deterministic
+        return self._inference().predict(observation, state, episode_start, deterministic)  # type: ignore[arg-type]
+
+    def _inference(self) -> WaypointInference:
+        assert isinstance(self.observation_space, spaces.Dict)
+        return WaypointInference(
+            self.policy, self.observation_space, self.eef_key, self.eef_slice, self.way_dist
         )
-        actions, _ = self.policy.predict(policy_observation, deterministic=deterministic)
-        return (actions[0] if single else actions), next_state
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
@@ -526,7 +503,7 @@ class HybridSAC(SAC):
                 for key in next_obs:
                     next_obs[key][env_index] = infos[env_index]["terminal_observation"][key]
         waypoint, next_waypoint, stored_reward = rollout.transition(
-            self._last_obs, next_obs, new_obs, reward, dones, self._plan
+            self._last_obs, next_obs, new_obs, reward, dones, self._inference().sample
         )
         replay_buffer.add(
             with_waypoint(self._last_obs, waypoint),  # type: ignore[arg-type]
@@ -724,27 +701,6 @@ class HybridSAC(SAC):
         )
 
     # ------------------------------------------------------------------ save / load
-    def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
-        """SB3's ``save``: the model as an SB3 zip file, which :meth:`load` reads back.
-
-        SB3 writes attributes it cannot store as JSON (schedules, spaces, ...) pickled into the
-        zip's ``data`` entry, so an SB3 zip file is trusted input: :meth:`load` unpickles it,
-        which can run code. The command-line tools never load zip files: they rebuild the model
-        from a run's ``config.json`` and read its checkpoints' plain tensors
-        (:mod:`hytl_sb3.runs.checkpoints`).
-        """
-        super().save(path, exclude=exclude, include=include)
-
-    @classmethod
-    def load(cls, path: Any, env: GymEnv | None = None, device: Any = "auto", **kwargs: Any) -> HybridSAC:  # type: ignore[override]
-        """SB3's ``load`` of a zip file written by :meth:`save`.
-
-        **Load only files you trust**: SB3 unpickles parts of the zip file, which can run code
-        from it. To read a run folder from elsewhere, use
-        :func:`hytl_sb3.runs.models.load_run_model`, which unpickles nothing.
-        """
-        return super().load(path, env=env, device=device, **kwargs)
-
     def _excluded_save_params(self) -> list[str]:
         # The rollout state is rebuilt by _setup_model, so a loaded model plans afresh.
         return [*super()._excluded_save_params(), "_waypoint_rollout"]

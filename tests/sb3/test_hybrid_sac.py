@@ -314,3 +314,35 @@ def test_predict_carries_waypoint_plans_as_state(make_env) -> None:
     )
     np.testing.assert_array_equal(next_state[0], state[0])  # same episode: same plan
     np.testing.assert_array_equal(again, action)
+
+
+def test_predict_restarts_the_plans_of_the_envs_whose_episode_starts(make_env) -> None:
+    model = make_model("hytl", make_env(), seed=0, **FAST)
+    batch = first_observations(make_env, 3)
+    _, state = model.predict(batch, deterministic=True)
+    other_batch = first_observations(make_env, 6)
+    other = {key: value[3:] for key, value in other_batch.items()}
+    fresh, _ = model.plan_waypoints(other, deterministic=True)
+    _, next_state = model.predict(
+        other, state=state, episode_start=np.array([False, True, False]), deterministic=True
+    )
+    np.testing.assert_array_equal(next_state[0][[0, 2]], state[0][[0, 2]])  # their episodes go on
+    np.testing.assert_array_equal(next_state[0][1], fresh[1])  # a new episode: a new plan
+    assert not np.array_equal(fresh[1], state[0][1])
+
+
+def test_predict_of_one_observation_is_that_of_a_batch_of_one(make_env) -> None:
+    model = make_model("hytl", make_env(), seed=0, **FAST)
+    batch = first_observations(make_env, 2)
+    actions, state = model.predict(batch, deterministic=True)
+    single = {key: value[1] for key, value in batch.items()}
+    action, single_state = model.predict(single, deterministic=True)
+    assert action.shape == actions.shape[1:]
+    np.testing.assert_allclose(action, actions[1], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(single_state[0][0], state[0][1], rtol=1e-6, atol=1e-6)
+    observation, _ = model.waypoint_observation(single, deterministic=True)
+    assert observation["waypoint"].shape == (1, 3)
+    cut = {**single, "state": single["state"][:-1]}  # neither one observation nor a batch
+    with pytest.raises(ValueError, match="observation"):
+        model.predict(cut, deterministic=True)
+
