@@ -11,6 +11,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -39,6 +40,40 @@ def _low_level_steps(info: dict[str, Any]) -> int:
             "does not report; pass low_level_steps_per_gradient_step=None for SB3's gradient_steps per call"
         )
     return int(info["low_level_steps"])
+
+
+class _StoreStepOnStop(CallbackList):
+    """The callback of :meth:`HybridSAC.learn`, which stores the step at which it stops training.
+
+    SB3's off-policy loop calls ``on_step`` before it stores the step's transition, and drops the
+    transition when a callback returns ``False``: without this, every stop (a budget, Ctrl-C)
+    would lose one transition per env that the step counts already hold.
+
+    :param model: the model learning
+    :param callback: SB3's callback of :meth:`HybridSAC.learn`, initialised
+    """
+
+    def __init__(self, model: HybridSAC, callback: BaseCallback) -> None:
+        super().__init__([callback])
+        self.init_callback(model)
+
+    def _init_callback(self) -> None:
+        pass  # SB3 initialised the callback this one wraps
+
+    def _on_step(self) -> bool:
+        if super()._on_step():
+            return True
+        model, step = self.model, self.locals  # collect_rollouts' variables at its on_step
+        model._update_info_buffer(step["infos"], step["dones"])
+        model._store_transition(
+            model.replay_buffer,
+            step["buffer_actions"],
+            step["new_obs"],
+            step["rewards"],
+            step["dones"],
+            step["infos"],
+        )
+        return False
 
 
 class HybridSAC(SAC):
@@ -72,6 +107,14 @@ class HybridSAC(SAC):
     ``evaluate_policy`` works unchanged; without ``state`` every call plans afresh from the
     given observation (:meth:`waypoint_observation`); that side is
     :class:`~hytl_sb3.hybrid_sac.waypoint_inference.WaypointInference`'s.
+
+    :attr:`num_low_level_steps` counts the low-level controller steps of the transitions stored
+    (``info["low_level_steps"]`` of each primitive call; one per call of an env that does not
+    report them); ``low_level_steps_per_gradient_step`` turns the ones collected after
+    ``learning_starts`` into gradient steps. A callback that stops :meth:`learn` (a budget, a
+    signal) does not lose the step it stops at: SB3 calls ``on_step`` before it stores the step's
+    transition, and HybridSAC stores it first, so a model checkpointed after the stop holds every
+    step it counted.
 
     :meth:`save` and :meth:`load` are SB3's: the model as an SB3 zip file. SB3 writes attributes
     it cannot store as JSON (schedules, spaces, ...) pickled into the zip's ``data`` entry and
@@ -247,6 +290,8 @@ class HybridSAC(SAC):
                 f"low_level_steps_per_gradient_step must be positive, got {low_level_steps_per_gradient_step}"
             )
         self.low_level_steps_per_gradient_step = low_level_steps_per_gradient_step
+        #: Low-level steps of the transitions stored (see the class doc).
+        self.num_low_level_steps = 0
         self._low_level_steps_to_train = 0.0
         for name, value, choices in (
             ("parameter_loss_weighting", parameter_loss_weighting, PARAMETER_LOSS_WEIGHTINGS),
@@ -488,8 +533,7 @@ class HybridSAC(SAC):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        if self.low_level_steps_per_gradient_step is not None and self.num_timesteps > self.learning_starts:
-            self._low_level_steps_to_train += sum(map(_low_level_steps, infos))
+        self._count_low_level_steps(infos)
         rollout = self._waypoint_rollout
         if rollout is None:
             super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
@@ -514,6 +558,19 @@ class HybridSAC(SAC):
             infos,
         )
         self._last_obs = new_obs
+
+    def _count_low_level_steps(self, infos: list[dict[str, Any]]) -> None:
+        """Count one step's low-level steps, and those that buy gradient steps once learning started."""
+        if self.low_level_steps_per_gradient_step is None:
+            self.num_low_level_steps += sum(int(info.get("low_level_steps", 1)) for info in infos)
+            return
+        steps = sum(map(_low_level_steps, infos))
+        self.num_low_level_steps += steps
+        if self.num_timesteps > self.learning_starts:
+            self._low_level_steps_to_train += steps
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        return _StoreStepOnStop(self, super()._init_callback(callback, progress_bar))
 
     # ------------------------------------------------------------------ training
     def dump_logs(self) -> None:

@@ -1,9 +1,10 @@
 """SB3 callbacks that count what the paper counts: low-level steps, not primitive calls.
 
 One ``env.step`` of a ``hytl_envs`` task executes a whole primitive (1 to 25 low-level
-controller steps, reported as ``info["low_level_steps"]``). :class:`LowLevelStepCounter` sums
-them, logs them beside the primitive calls, and stops training when the low-level budget is
-spent; the evaluation, checkpoint and progress callbacks are driven by its count.
+controller steps, reported as ``info["low_level_steps"]``). The model counts them
+(:attr:`hytl_sb3.HybridSAC.num_low_level_steps`); :class:`LowLevelStepCounter` reads its count,
+logs it beside the primitive calls, and stops training when the low-level budget is spent; the
+evaluation, checkpoint and progress callbacks are driven by it.
 """
 
 from __future__ import annotations
@@ -24,31 +25,12 @@ from hytl_sb3.runs.folder import Checkpoint, RunFolder
 from hytl_sb3.runs.options import RunOptions
 
 
-def store_pending_transition(callback: BaseCallback) -> None:
-    """Store the current step's transition before a callback stops training.
-
-    SB3's off-policy loop calls ``on_step`` before it stores the step's transition, and drops the
-    transition when a callback returns ``False``: without this, every stop (the budget, Ctrl-C)
-    would lose one transition per env from the replay buffer a resumed run continues with.
-    Several callbacks may stop at the same step; the transition is stored once.
-    """
-    model, scope = callback.model, callback.locals
-    if getattr(model, "_stored_pending_at", None) == model.num_timesteps or "buffer_actions" not in scope:
-        return
-    model._stored_pending_at = model.num_timesteps
-    model._update_info_buffer(scope["infos"], scope["dones"])
-    model._store_transition(
-        model.replay_buffer,
-        scope["buffer_actions"],
-        scope["new_obs"],
-        scope["rewards"],
-        scope["dones"],
-        scope["infos"],
-    )
-
-
 class LowLevelStepCounter(BaseCallback):
-    """Count low-level steps, primitive calls, episodes and successes; stop at ``budget``.
+    """Low-level steps, primitive calls, episodes and successes; stop at ``budget``.
+
+    The low-level steps are the model's :attr:`~hytl_sb3.HybridSAC.num_low_level_steps`, with
+    those of the step in progress (``on_step`` comes before SB3 stores it; HybridSAC also stores
+    the step at which this callback stops training, so a checkpoint holds every step counted).
 
     :param budget: low-level steps to train for (``None``: no limit)
     :param counters: counters restored from a checkpoint
@@ -92,8 +74,9 @@ class LowLevelStepCounter(BaseCallback):
         if dones is None:
             dones = [False] * len(infos)
         self.primitive_calls += len(infos)
+        in_progress = sum(step_count(info, "low_level_steps") for info in infos)
+        self.low_level_steps = self.model.num_low_level_steps + in_progress
         for info, done in zip(infos, dones, strict=False):
-            self.low_level_steps += step_count(info, "low_level_steps")
             if done:
                 self.episodes += 1
                 self.recent_successes.append(bool(info.get("is_success", False)))
@@ -105,10 +88,7 @@ class LowLevelStepCounter(BaseCallback):
         self.logger.record("time/low_level_steps_per_s", self.speed)
         if self._mean_length is not None:
             self.logger.record("rollout/ep_low_level_steps_mean", self._mean_length)
-        if self.budget is not None and self.low_level_steps >= self.budget:
-            store_pending_transition(self)
-            return False
-        return True
+        return self.budget is None or self.low_level_steps < self.budget
 
 
 class _EveryLowLevelSteps(BaseCallback):

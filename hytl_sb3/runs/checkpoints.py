@@ -51,6 +51,7 @@ TRAINING_STATE = (
     "_n_updates",
     "_episode_num",
     "_current_progress_remaining",
+    "num_low_level_steps",
     "_low_level_steps_to_train",
 )
 #: Largest counter a checkpoint may hold (a sanity bound: 10^12 low-level steps).
@@ -433,9 +434,13 @@ def _check_counters(checkpoint: Checkpoint, state: dict[str, Any]) -> None:
             count(counters[name], f"counters.{name}")
     if counters.get("low_level_steps", steps) != steps:
         raise CheckpointError(f"{checkpoint.state}: its counters disagree with its step count")
-    for name in ("num_timesteps", "_n_updates", "_episode_num"):
+    for name in ("num_timesteps", "_n_updates", "_episode_num", "num_low_level_steps"):
         if name in model:
             count(model[name], f"model.{name}")
+    if model.get("num_low_level_steps", steps) != steps:
+        raise CheckpointError(
+            f"{checkpoint.state}: its model's low-level step count disagrees with its step count"
+        )
     for name in ("_current_progress_remaining", "_low_level_steps_to_train"):
         value = model.get(name, 0.0)
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -493,7 +498,8 @@ def load_checkpoint(
         a non-finite number
     """
     load_weights(model, checkpoint.weights)
-    restore_training_state(model, state.get("model", {}))
+    # A checkpoint written before the model counted its low-level steps has them as its step count.
+    restore_training_state(model, {"num_low_level_steps": state["low_level_steps"], **state.get("model", {})})
     if not replay_buffer or not isinstance(model, OffPolicyAlgorithm):
         return
     if checkpoint.replay_buffer.name not in state.get("files", {}):

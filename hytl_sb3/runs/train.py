@@ -30,7 +30,6 @@ from hytl_sb3.runs.callbacks import (
     LowLevelStepCounter,
     PeriodicCheckpoint,
     PeriodicEvaluation,
-    store_pending_transition,
 )
 from hytl_sb3.runs.checkpoints import load_checkpoint, newest_intact, remove_staging
 from hytl_sb3.runs.demos import add_demonstrations
@@ -241,10 +240,7 @@ def _stop_on_signal() -> Iterator[tuple[BaseCallback, types.SimpleNamespace]]:
 
     class StopOnSignal(BaseCallback):
         def _on_step(self) -> bool:
-            if received.signal is None:
-                return True
-            store_pending_transition(self)
-            return False
+            return received.signal is None
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)

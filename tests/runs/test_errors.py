@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import gymnasium
 import numpy as np
 import pytest
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import hytl_sb3.runs.__main__ as run_main
@@ -42,6 +44,7 @@ def test_an_env_without_low_level_steps_is_an_error_naming_the_key(make_env) -> 
     with pytest.raises(ValueError, match="no 'low_level_steps'"):
         evaluate(_FirstPrimitive(env), env, episodes=1, seed=0)
     counter = LowLevelStepCounter(budget=100)
+    counter.model = SimpleNamespace(num_low_level_steps=0)  # the counter adds the step to the model's count
     counter.locals = {"infos": [{"is_success": False}], "dones": np.array([False])}
     with pytest.raises(ValueError, match="no 'low_level_steps'"):
         counter._on_step()
@@ -49,6 +52,21 @@ def test_an_env_without_low_level_steps_is_an_error_naming_the_key(make_env) -> 
     with pytest.raises(ValueError, match="no 'episode_low_level_steps'"):
         counter._on_step()
     assert step_count({"low_level_steps": np.int64(15)}, "low_level_steps") == 15
+
+
+def test_the_counter_adds_the_step_in_progress_to_the_models_count_and_stops_at_the_budget() -> None:
+    counter = LowLevelStepCounter(budget=100, counters={"low_level_steps": 90, "primitive_calls": 9})
+    counter.model = SimpleNamespace(num_low_level_steps=90, logger=configure(None, []))  # stored so far
+    counter.locals = {"infos": [{"low_level_steps": 4}], "dones": np.array([False])}
+    assert counter._on_step() is True
+    assert (counter.low_level_steps, counter.primitive_calls) == (94, 10)
+    counter.model.num_low_level_steps = 94  # SB3 stored that step
+    counter.locals = {
+        "infos": [{"low_level_steps": 6, "episode_low_level_steps": 30}],
+        "dones": np.array([True]),
+    }
+    assert counter._on_step() is False  # 100: the budget is spent
+    assert (counter.low_level_steps, counter.episodes, list(counter.recent_lengths)) == (100, 1, [30])
 
 
 def test_the_fake_env_reports_the_step_counts_the_counter_reads(make_env) -> None:

@@ -253,6 +253,7 @@ def test_update_ratio_counts_low_level_steps_not_calls(make_env) -> None:
     after_warm_up = sum(counter.low_level_steps[20:])  # calls 21..60 (the warm-up trains nothing)
     assert model._n_updates == after_warm_up // 3
     assert model._low_level_steps_to_train == pytest.approx(after_warm_up % 3)
+    assert model.num_low_level_steps == sum(counter.low_level_steps)  # the warm-up counted too
     assert set(counter.low_level_steps) > {1}  # long primitives counted as such
     assert model._n_updates > 40  # more than one gradient step per call: the calls were long
     with pytest.raises(ValueError, match="must be positive"):
@@ -346,3 +347,27 @@ def test_predict_of_one_observation_is_that_of_a_batch_of_one(make_env) -> None:
     with pytest.raises(ValueError, match="observation"):
         model.predict(cut, deterministic=True)
 
+
+class _StopAfter(BaseCallback):
+    """Stops learning at the ``calls``-th call and sums the low-level steps of the calls it saw."""
+
+    def __init__(self, calls: int) -> None:
+        super().__init__()
+        self.calls = calls
+        self.low_level_steps = 0
+
+    def _on_step(self) -> bool:
+        self.low_level_steps += sum(int(info["low_level_steps"]) for info in self.locals["infos"])
+        return self.n_calls < self.calls
+
+
+@pytest.mark.parametrize("preset", ["hytl", "maple"])
+def test_a_callback_that_stops_learning_loses_no_transition(make_env, preset: str) -> None:
+    model = make_model(preset, make_env(), seed=0, **{**FAST, "learning_starts": 10})
+    model.set_logger(configure(None, []))
+    stop = _StopAfter(25)
+    model.learn(1_000, callback=stop)
+    assert model.num_timesteps == 25
+    assert model.replay_buffer.pos == 25  # the step it stopped at is stored too
+    assert model.num_low_level_steps == stop.low_level_steps > 25
+    assert len(model.ep_info_buffer) == 25  # one-call episodes, the last one included
