@@ -92,6 +92,24 @@ def test_round_trip_restores_weights_buffer_and_counters(model: SAC, tmp_path: P
     np.load(checkpoint.replay_buffer, allow_pickle=False).close()
 
 
+def test_the_models_low_level_step_count_is_restored_or_taken_from_an_older_checkpoints_steps(
+    model: SAC, tmp_path: Path
+) -> None:
+    older = _save(model, tmp_path, 500)  # this SAC does not count low-level steps: as older HybridSACs
+    loaded = _sac(seed=1)
+    loaded.num_low_level_steps = 0  # as HybridSAC's
+    load_checkpoint(loaded, older, validate_checkpoint(older.path, RUN_ID))
+    assert loaded.num_low_level_steps == 500
+    loaded.num_low_level_steps = 800
+    newer = _save(loaded, tmp_path, 800)
+    state = validate_checkpoint(newer.path, RUN_ID)
+    assert state["model"]["num_low_level_steps"] == 800
+    fresh = _sac(seed=2)
+    fresh.num_low_level_steps = 0
+    load_checkpoint(fresh, newer, state)
+    assert fresh.num_low_level_steps == 800
+
+
 def test_a_crafted_pickle_never_runs(model: SAC, tmp_path: Path) -> None:
     checkpoint = _save(model, tmp_path, 10)
     marker = tmp_path / "code-ran"
@@ -125,6 +143,7 @@ def test_a_crafted_pickle_never_runs(model: SAC, tmp_path: Path) -> None:
         (lambda c: _rewrite_state(c, low_level_steps=10**15), "not a count"),
         (lambda c: _rewrite_state(c, counters={"low_level_steps": -4}), "not a count"),
         (lambda c: _rewrite_state(c, model={"_current_progress_remaining": "soon"}), "not a finite number"),
+        (lambda c: _rewrite_state(c, model={"num_low_level_steps": 7}), "disagrees with its step count"),
         (lambda c: _rewrite_state(c, format="hytl-checkpoint/1"), "foreign checkpoint"),
         (lambda c: _rewrite_state(c, format="someone-else"), "foreign checkpoint"),
     ],
