@@ -11,6 +11,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -21,9 +22,9 @@ from hytl_envs.env import EEF_POS
 from hytl_sb3.hybrid_sac.buffers import DictNStepReplayBuffer
 from hytl_sb3.hybrid_sac.env_facts import env_facts, task_discrete_entropy_scales
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
-from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, end_effector_positions, with_waypoint
+from hytl_sb3.hybrid_sac.waypoint_inference import WaypointInference
+from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, with_waypoint
 from hytl_sb3.task_representation import WAYPOINT_DIM, WAYPOINT_KEY
-from hytl_sb3.waypoint_planning import WaypointGuidance
 
 SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
 
@@ -42,6 +43,40 @@ def _low_level_steps(info: dict[str, Any]) -> int:
             "does not report; pass low_level_steps_per_gradient_step=None for SB3's gradient_steps per call"
         )
     return int(info["low_level_steps"])
+
+
+class _StoreStepOnStop(CallbackList):
+    """The callback of :meth:`HybridSAC.learn`, which stores the step at which it stops training.
+
+    SB3's off-policy loop calls ``on_step`` before it stores the step's transition, and drops the
+    transition when a callback returns ``False``: without this, every stop (a budget, Ctrl-C)
+    would lose one transition per env that the step counts already hold.
+
+    :param model: the model learning
+    :param callback: SB3's callback of :meth:`HybridSAC.learn`, initialised
+    """
+
+    def __init__(self, model: HybridSAC, callback: BaseCallback) -> None:
+        super().__init__([callback])
+        self.init_callback(model)
+
+    def _init_callback(self) -> None:
+        pass  # SB3 initialised the callback this one wraps
+
+    def _on_step(self) -> bool:
+        if super()._on_step():
+            return True
+        model, step = self.model, self.locals  # collect_rollouts' variables at its on_step
+        model._update_info_buffer(step["infos"], step["dones"])
+        model._store_transition(
+            model.replay_buffer,
+            step["buffer_actions"],
+            step["new_obs"],
+            step["rewards"],
+            step["dones"],
+            step["infos"],
+        )
+        return False
 
 
 class HybridSAC(SAC):
@@ -73,7 +108,24 @@ class HybridSAC(SAC):
     :class:`~hytl_sb3.hybrid_sac.waypoint_rollout.WaypointRollout`'s. :meth:`predict` does the
     same from the ``state``/``episode_start`` arguments, as a recurrent policy does, so
     ``evaluate_policy`` works unchanged; without ``state`` every call plans afresh from the
-    given observation (:meth:`waypoint_observation`).
+    given observation (:meth:`waypoint_observation`); that side is
+    :class:`~hytl_sb3.hybrid_sac.waypoint_inference.WaypointInference`'s.
+
+    :attr:`num_low_level_steps` counts the low-level controller steps of the transitions stored
+    (``info["low_level_steps"]`` of each primitive call; one per call of an env that does not
+    report them); ``low_level_steps_per_gradient_step`` turns the ones collected after
+    ``learning_starts`` into gradient steps. A callback that stops :meth:`learn` (a budget, a
+    signal) does not lose the step it stops at: SB3 calls ``on_step`` before it stores the step's
+    transition, and HybridSAC stores it first, so a model checkpointed after the stop holds every
+    step it counted.
+
+    :meth:`save` and :meth:`load` are SB3's: the model as an SB3 zip file. SB3 writes attributes
+    it cannot store as JSON (schedules, spaces, ...) pickled into the zip's ``data`` entry and
+    unpickles them on :meth:`load`, which can run code from the file: **load only files you
+    trust**. The command-line tools never load zip files: they rebuild the model from a run's
+    ``config.json`` and read its checkpoints' plain tensors (:mod:`hytl_sb3.runs.checkpoints`);
+    to read a run folder from elsewhere, use :func:`hytl_sb3.runs.models.load_run_model`, which
+    unpickles nothing.
 
     :param policy: the policy model (``"MultiInputPolicy"``)
     :param env: the environment (Dict observation, flattened hybrid ``Box`` action)
@@ -250,6 +302,8 @@ class HybridSAC(SAC):
                 f"low_level_steps_per_gradient_step must be positive, got {low_level_steps_per_gradient_step}"
             )
         self.low_level_steps_per_gradient_step = low_level_steps_per_gradient_step
+        #: Low-level steps of the transitions stored (see the class doc).
+        self.num_low_level_steps = 0
         self._low_level_steps_to_train = 0.0
         for name, value, choices in (
             ("parameter_loss_weighting", parameter_loss_weighting, PARAMETER_LOSS_WEIGHTINGS),
@@ -400,9 +454,6 @@ class HybridSAC(SAC):
         """``(n_envs, n_waypoints, 3)`` plans of the training envs (``None`` before learning)."""
         return None if self._waypoint_rollout is None else self._waypoint_rollout.last_waypoints
 
-    def _eef(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        return end_effector_positions(observation, self.eef_key, self.eef_slice)
-
     def plan_waypoints(
         self, observation: dict[str, np.ndarray], deterministic: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -410,18 +461,7 @@ class HybridSAC(SAC):
 
         :return: ``(n, n_waypoints, 3)`` waypoints and their ``(n,)`` log-probabilities
         """
-        assert self.policy.planner is not None
-        obs_tensor, _ = self.policy.obs_to_tensor(
-            {key: observation[key] for key in self.observation_space.spaces}
-        )
-        with th.no_grad():
-            context = self.policy.planner_context(obs_tensor)
-            start = th.as_tensor(self._eef(observation), device=self.device)
-            waypoints, log_prob = self.policy.planner.sample(context, start, deterministic=deterministic)
-        return waypoints.cpu().numpy(), log_prob.cpu().numpy()
-
-    def _plan(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        return self.plan_waypoints(observation)[0]
+        return self._inference().plan(observation, deterministic)
 
     def _setup_learn(
         self,
@@ -439,7 +479,7 @@ class HybridSAC(SAC):
         if rollout is not None and (self._last_obs is not last_obs or not rollout.started):
             # New episodes (start of learning or reset envs): plan every training env.
             assert isinstance(self._last_obs, dict)
-            rollout.start(self._last_obs, self._plan(self._last_obs))
+            rollout.start(self._last_obs, self._inference().sample(self._last_obs))
         return result
 
     def waypoint_observation(
@@ -457,26 +497,7 @@ class HybridSAC(SAC):
         :param deterministic: use the planner's means instead of sampling
         :return: the vectorised observation with :data:`WAYPOINT_KEY` and the next ``state``
         """
-        single = np.asarray(observation[self.eef_key]).shape == self.observation_space[self.eef_key].shape
-        batch = {
-            key: np.asarray(value)[None] if single else np.asarray(value)
-            for key, value in observation.items()
-        }
-        n_envs = len(batch[self.eef_key])
-        if state is None:
-            guidance = WaypointGuidance(self.plan_waypoints(batch, deterministic)[0], self.way_dist)
-        else:
-            guidance = WaypointGuidance(state[0], self.way_dist)
-            guidance.index = np.array(state[1], dtype=np.int64)
-            starting = (
-                np.ones(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
-            )
-            if starting.any():
-                new_plans = self.plan_waypoints(batch, deterministic)[0]
-                for env_index in np.flatnonzero(starting):
-                    guidance.restart(env_index, new_plans[env_index])
-        guidance.advance(self._eef(batch))
-        return with_waypoint(batch, guidance.current()), (guidance.plans, guidance.index.copy())
+        return self._inference().observation(observation, state, episode_start, deterministic)  # type: ignore[arg-type]
 
     def predict(
         self,
@@ -496,12 +517,13 @@ class HybridSAC(SAC):
         if not self.use_waypoints or WAYPOINT_KEY in observation:
             return self.policy.predict(observation, state, episode_start, deterministic)
         assert isinstance(observation, dict)
-        single = np.asarray(observation[self.eef_key]).shape == self.observation_space[self.eef_key].shape
-        policy_observation, next_state = self.waypoint_observation(
-            observation, state, episode_start, deterministic
+        return self._inference().predict(observation, state, episode_start, deterministic)  # type: ignore[arg-type]
+
+    def _inference(self) -> WaypointInference:
+        assert isinstance(self.observation_space, spaces.Dict)
+        return WaypointInference(
+            self.policy, self.observation_space, self.eef_key, self.eef_slice, self.way_dist
         )
-        actions, _ = self.policy.predict(policy_observation, deterministic=deterministic)
-        return (actions[0] if single else actions), next_state
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
@@ -532,8 +554,7 @@ class HybridSAC(SAC):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        if self.low_level_steps_per_gradient_step is not None and self.num_timesteps > self.learning_starts:
-            self._low_level_steps_to_train += sum(map(_low_level_steps, infos))
+        self._count_low_level_steps(infos)
         rollout = self._waypoint_rollout
         if rollout is None:
             super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
@@ -547,7 +568,7 @@ class HybridSAC(SAC):
                 for key in next_obs:
                     next_obs[key][env_index] = infos[env_index]["terminal_observation"][key]
         waypoint, next_waypoint, stored_reward = rollout.transition(
-            self._last_obs, next_obs, new_obs, reward, dones, self._plan
+            self._last_obs, next_obs, new_obs, reward, dones, self._inference().sample
         )
         replay_buffer.add(
             with_waypoint(self._last_obs, waypoint),  # type: ignore[arg-type]
@@ -558,6 +579,19 @@ class HybridSAC(SAC):
             infos,
         )
         self._last_obs = new_obs
+
+    def _count_low_level_steps(self, infos: list[dict[str, Any]]) -> None:
+        """Count one step's low-level steps, and those that buy gradient steps once learning started."""
+        if self.low_level_steps_per_gradient_step is None:
+            self.num_low_level_steps += sum(int(info.get("low_level_steps", 1)) for info in infos)
+            return
+        steps = sum(map(_low_level_steps, infos))
+        self.num_low_level_steps += steps
+        if self.num_timesteps > self.learning_starts:
+            self._low_level_steps_to_train += steps
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        return _StoreStepOnStop(self, super()._init_callback(callback, progress_bar))
 
     # ------------------------------------------------------------------ training
     def dump_logs(self) -> None:
@@ -746,27 +780,6 @@ class HybridSAC(SAC):
         )
 
     # ------------------------------------------------------------------ save / load
-    def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
-        """SB3's ``save``: the model as an SB3 zip file, which :meth:`load` reads back.
-
-        SB3 writes attributes it cannot store as JSON (schedules, spaces, ...) pickled into the
-        zip's ``data`` entry, so an SB3 zip file is trusted input: :meth:`load` unpickles it,
-        which can run code. The command-line tools never load zip files: they rebuild the model
-        from a run's ``config.json`` and read its checkpoints' plain tensors
-        (:mod:`hytl_sb3.runs.checkpoints`).
-        """
-        super().save(path, exclude=exclude, include=include)
-
-    @classmethod
-    def load(cls, path: Any, env: GymEnv | None = None, device: Any = "auto", **kwargs: Any) -> HybridSAC:  # type: ignore[override]
-        """SB3's ``load`` of a zip file written by :meth:`save`.
-
-        **Load only files you trust**: SB3 unpickles parts of the zip file, which can run code
-        from it. To read a run folder from elsewhere, use
-        :func:`hytl_sb3.runs.models.load_run_model`, which unpickles nothing.
-        """
-        return super().load(path, env=env, device=device, **kwargs)
-
     def _excluded_save_params(self) -> list[str]:
         # The rollout state is rebuilt by _setup_model, so a loaded model plans afresh.
         return [*super()._excluded_save_params(), "_waypoint_rollout"]
