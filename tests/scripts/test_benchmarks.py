@@ -105,3 +105,12 @@ def test_bench_env_steps_the_hytl_and_stock_envs() -> None:
     row = figures(rf"HyTL-Lift-v0\s+50\s+{NUMBER}\s+{NUMBER}\s+{NUMBER}\s+{NUMBER}x", out)
     hytl, stock, raw, ratio = row
     assert min(hytl, stock, raw) > 0 and ratio == pytest.approx(hytl / stock, rel=0.05)
+
+
+def test_fingerprint_is_reproducible_and_sees_a_change_of_behaviour(monkeypatch) -> None:
+    fingerprint = load_script("fingerprint")
+    first = fingerprint.fingerprint("maple", "cpu", 45, 2)
+    assert first == fingerprint.fingerprint("maple", "cpu", 45, 2)
+    assert re.fullmatch(r"maple [0-9a-f]{16} [0-9a-f]{16} 45 \d+ [0-9a-f]{16} \(0\.97, 0\.5\)", first)
+    # One more primitive call learned is a different fingerprint (at least the stored rows differ).
+    assert fingerprint.fingerprint("maple", "cpu", 46, 2).split()[1:3] != first.split()[1:3]
