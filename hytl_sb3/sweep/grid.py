@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from hytl_sb3.config import coerce, field_types, load_config_file
+from hytl_sb3.presets import get_preset
 from hytl_sb3.runs import RunError, RunFolder, RunOptions
 from hytl_sb3.runs.options import check_env_id, check_preset, preset_field_names, with_overrides
 
@@ -233,9 +234,9 @@ def expand(config: SweepConfig, budget_fraction: float = 1.0, where: str = "swee
             if "steps" not in options:
                 raise RunError(f"{label} has no steps: set steps in [train] or its [task.*]/[method.*]")
             if budget_fraction != 1.0:  # the preset's own warm-up and entropy switch shrink too
-                preset = check_preset(method)
+                preset = get_preset(check_preset(method), options.get("profile", "paper")).fields()
                 for key in SCALED_BY_BUDGET[1:]:
-                    options.setdefault(key, getattr(preset, key))
+                    options.setdefault(key, preset[key])
             options = scale_budget(options, budget_fraction)
             cpus = config.cpus_per_trial or float(options.get("n_envs", 1))
             trials += [

@@ -83,6 +83,13 @@ n_envs = 1
     assert (stack["steps"], stack["learning_starts"]) == (20_000, 30)
     assert stack["eval_every"] == 2_000  # 30_000 · 1 % = 300, but at most ten evaluations per run
     assert stack["n_envs"] == 2  # not a step count
+    assert stack["entropy_switch_steps"] == 2_000  # the paper profile's 200k, scaled
+    cpu_grid = _write(
+        tmp_path,
+        'methods = ["hytl"]\ntasks = ["HyTL-Lift-v0"]\nseeds = 1\n[train]\nsteps = 100_000\nprofile = "cpu"\n',
+    )
+    (cpu,) = expand(load_sweep_config(cpu_grid), budget_fraction=0.1)
+    assert (cpu.options["learning_starts"], cpu.options["entropy_switch_steps"]) == (50, 800)  # the profile's
 
 
 @pytest.mark.parametrize(
