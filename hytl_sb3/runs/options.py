@@ -177,13 +177,19 @@ class RunOptions:
         return dataclasses.asdict(self)
 
 
+#: HybridSAC arguments that take objects (a noise process, a buffer class), which no command line,
+#: file or ``config.json`` can hold: Python callers pass them to ``make_model``.
+OBJECT_ARGUMENTS = ("action_noise", "replay_buffer_class")
+
+
 def preset_field_types() -> dict[str, Any]:
-    """The preset fields a user may set, with their types: the method fields and the HybridSAC
-    arguments (:meth:`MethodPreset.field_types`) but :data:`RESERVED_PRESET_FIELDS`."""
+    """The preset fields a user may set as values, with their types: the method fields and the
+    HybridSAC arguments (:meth:`MethodPreset.field_types`) but :data:`RESERVED_PRESET_FIELDS` and
+    :data:`OBJECT_ARGUMENTS`."""
     return {
         name: annotation
         for name, annotation in MethodPreset.field_types().items()
-        if name not in RESERVED_PRESET_FIELDS
+        if name not in RESERVED_PRESET_FIELDS + OBJECT_ARGUMENTS
     }
 
 

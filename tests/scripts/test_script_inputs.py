@@ -22,6 +22,7 @@ BAD_INPUT = {
     "scripts/bench_physics.py": (["--task", "Lfit"], "--task 'Lfit' is not a robosuite task; tasks: Door"),
     "scripts/bench_predict.py": (["--calls", "many"], "argument --calls: expected a positive integer, got 'many'"),
     "scripts/bench_train.py": (["--rounds", "-1"], "argument --rounds: expected a positive integer, got -1"),
+    "scripts/fingerprint.py": (["--steps", "0"], "argument --steps: expected a positive integer, got 0"),
     "scripts/profile_train.py": (["--env", "Lift"], "unknown env id 'Lift'"),
     "examples/gymnasium_vector_loop.py": (["--env", "HyTL-Lfit-v0"], "unknown env id 'HyTL-Lfit-v0'"),
     "examples/sb3_ppo.py": (["--steps", "0"], "argument --steps: expected a positive integer, got 0"),
