@@ -23,7 +23,8 @@ successful episode (the first) of its final evaluation, and the score is taken o
 sketches (see :mod:`hytl_sb3.sweep.summary`).
 
 ``hytl-plot`` and the sweep summary also report how fast a learning curve rises:
-:func:`steps_to_fraction_of_final`.
+:func:`steps_to_fraction_of_final` (of the reward curve) and :func:`first_step_at_level` (of a
+seed's success rate).
 """
 
 from __future__ import annotations
@@ -110,3 +111,13 @@ def steps_to_fraction_of_final(
         return None
     reached = np.nonzero(smoothed >= fraction * smoothed[-1])[0]
     return int(steps[reached[0]]) if reached.size else None
+
+
+def first_step_at_level(steps: np.ndarray, values: np.ndarray, level: float) -> int | None:
+    """The step of the first evaluation whose value is at least ``level`` (unsmoothed), if any.
+
+    Applied to one seed's success rate, this is its "steps to 0.5 success": one of ``steps``,
+    never an interpolated step; ``None`` where no evaluation reached ``level``.
+    """
+    reached = np.flatnonzero(np.asarray(values, dtype=float) >= level)
+    return int(np.asarray(steps)[reached[0]]) if reached.size else None

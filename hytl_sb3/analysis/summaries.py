@@ -8,7 +8,11 @@ A summary row gives, per task and method, the final value of the curve and the f
 rate (mean ± std over seeds, the last evaluation of each run) and the low-level step of the
 first evaluation at which the smoothed mean curve reaches 90 % of its final value
 (:func:`hytl_sb3.metrics.steps_to_fraction_of_final`; ``None``, a blank cell, for a curve that
-never rises or ends at or below 0, and for a task no evaluation solved).
+never rises or ends at or below 0, and for a task no evaluation solved). With success curves it
+also gives, for each level of :data:`SUCCESS_LEVELS`, how many seeds had an evaluation at that
+success rate or above and the mean low-level step of the first such evaluation over those seeds
+(:func:`hytl_sb3.metrics.first_step_at_level`): ``55000 (2/3)`` reads "two of three seeds
+reached it, at 55k low-level steps on average".
 """
 
 from __future__ import annotations
@@ -22,8 +26,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hytl_envs.registration import MAX_TASK_REWARD
-from hytl_sb3.metrics import steps_to_fraction_of_final
+from hytl_sb3.metrics import first_step_at_level, steps_to_fraction_of_final
 from hytl_sb3.runs import RunFolder
+
+#: The success rates whose first evaluation each seed reaches, in the summary rows.
+SUCCESS_LEVELS = (0.5, 0.9)
 
 #: ``{task: {method: [(low_level_steps, values), ...]}}``, one curve per run.
 Curves = dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]]
@@ -106,9 +113,13 @@ def summarise(
 
     Fields: ``task``, ``method``, ``runs``, ``y`` (the curves' metric), ``final_mean`` and
     ``final_std`` (the last evaluation of each run, over seeds), ``success_mean`` and
-    ``success_std`` (likewise, of ``successes``; ``nan`` without them) and ``steps_to_90pct``
+    ``success_std`` (likewise, of ``successes``; ``nan`` without them), ``steps_to_90pct``
     (an evaluation's low-level step; ``None`` where the smoothed mean never rises, ends at or
-    below 0, or where ``successes`` are given and no evaluation of any seed succeeded).
+    below 0, or where ``successes`` are given and no evaluation of any seed succeeded), and per
+    level of :data:`SUCCESS_LEVELS` (``50`` for 0.5) ``seeds_to_success_50`` (the seeds with an
+    evaluation at that success rate or above, of the ``success_runs`` seeds with success curves)
+    and ``steps_to_success_50`` (their mean step of the first such evaluation; ``None`` where no
+    seed reached it).
     """
     rows = []
     for task in sorted(curves):
@@ -130,9 +141,34 @@ def summarise(
                     "steps_to_90pct": steps_to_fraction_of_final(steps, mean, 0.9, window)
                     if solved
                     else None,
+                    **success_milestones(success_seeds),
                 }
             )
     return rows
+
+
+def success_milestones(seeds: Sequence[tuple[np.ndarray, np.ndarray]]) -> dict[str, Any]:
+    """``success_runs`` and, per level of :data:`SUCCESS_LEVELS`, the seeds that reach it and when."""
+    row: dict[str, Any] = {"success_runs": len(seeds)}
+    for level in SUCCESS_LEVELS:
+        name = level_name(level)
+        reached = [step for x, y in seeds if (step := first_step_at_level(x, y, level)) is not None]
+        row[f"seeds_to_success_{name}"] = len(reached)
+        row[f"steps_to_success_{name}"] = round(float(np.mean(reached))) if reached else None
+    return row
+
+
+def level_name(level: float) -> str:
+    """``50`` for the success level 0.5: the suffix of its summary fields."""
+    return f"{round(level * 100):d}"
+
+
+def format_milestone(row: dict[str, Any], level: float) -> str:
+    """``55000 (2/3)``: the mean first step of the seeds that reached ``level``, and how many did."""
+    name = level_name(level)
+    if not row.get("success_runs"):
+        return "–"
+    return f"{format_steps(row[f'steps_to_success_{name}'])} ({row[f'seeds_to_success_{name}']}/{row['success_runs']})"
 
 
 def _final(name: str, seeds: Sequence[tuple[np.ndarray, np.ndarray]]) -> dict[str, float]:
@@ -167,6 +203,13 @@ def curve_columns(y: str = "normalized") -> tuple[Column, ...]:
         (f"final {METRICS[y].label}", lambda row: format_mean_std(row["final_mean"], row["final_std"])),
         ("final success rate", lambda row: format_mean_std(row["success_mean"], row["success_std"])),
         ("low-level steps to 90 % of final", lambda row: format_steps(row["steps_to_90pct"])),
+        *(
+            (
+                f"low-level steps to success ≥ {level:g} (seeds)",
+                lambda row, level=level: format_milestone(row, level),
+            )
+            for level in SUCCESS_LEVELS
+        ),
     )
 
 

@@ -3,7 +3,9 @@
 ``summary.csv`` / ``summary.md`` columns: ``runs_finished`` of ``runs``; the final normalized
 reward and the final success rate (mean ± std over the finished runs; the last evaluation of
 each, as ``hytl-plot``); the low-level steps to 90 % of the final reward (``hytl-plot``'s
-definition: an evaluation's step, blank where the curve never rises); and the paper's
+definition: an evaluation's step, blank where the curve never rises); per success level of
+:data:`~hytl_sb3.analysis.summaries.SUCCESS_LEVELS`, the seeds that reached it and their mean
+first step at it (``steps_to_success_50``, ``seeds_to_success_50``); and the paper's
 compositionality across seeds, with ``compositionality_seeds``, the number of seeds it compares.
 
 Compositionality across seeds (the paper's protocol, :mod:`hytl_sb3.metrics`): each finished
@@ -33,8 +35,11 @@ import numpy as np
 
 from hytl_sb3.analysis.summaries import (
     CURVE_COLUMNS,
+    SUCCESS_LEVELS,
+    level_name,
     normalized_curve,
     success_curve,
+    success_milestones,
     summarise,
     write_tables,
 )
@@ -53,6 +58,12 @@ FIELDS = (
     "success_mean",
     "success_std",
     "steps_to_90pct",
+    "success_runs",
+    *(
+        f"{field}_{level_name(level)}"
+        for level in SUCCESS_LEVELS
+        for field in ("seeds_to_success", "steps_to_success")
+    ),
     "compositionality",
     "compositionality_seeds",
 )
@@ -86,7 +97,7 @@ def final_sketch(run: RunFolder, evaluations: dict[str, np.ndarray]) -> list[str
 
 
 #: The fields of a row that :func:`hytl_sb3.analysis.summaries.summarise` computes.
-SUMMARY_FIELDS = ("final_mean", "final_std", "success_mean", "success_std", "steps_to_90pct")
+SUMMARY_FIELDS = tuple(field for field in FIELDS[4:] if not field.startswith("compositionality"))
 
 
 def summarise_sweep(trials: Sequence[Trial], sweep_dir: str | Path, window: int = 5) -> list[dict[str, Any]]:
@@ -119,7 +130,8 @@ def summarise_sweep(trials: Sequence[Trial], sweep_dir: str | Path, window: int 
             (table,) = summarise({task: {method: curves}}, window, {task: {method: successes}})
             row.update({key: table[key] for key in SUMMARY_FIELDS})
         else:
-            row.update({key: float("nan") for key in SUMMARY_FIELDS} | {"steps_to_90pct": None})
+            row.update({key: float("nan") for key in SUMMARY_FIELDS} | success_milestones([]))
+            row["steps_to_90pct"] = None
         row["compositionality"] = compositionality_score(sketches)
         row["compositionality_seeds"] = len(sketches)
         rows.append(row)

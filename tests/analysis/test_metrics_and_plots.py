@@ -123,7 +123,26 @@ def test_summary_steps_lie_on_the_evaluation_grid_and_are_blank_for_flat_curves(
     columns = (("method", lambda row: row["method"]), *CURVE_COLUMNS)
     csv_path, markdown_path = write_tables(rows, tmp_path / "t.csv", tmp_path / "t.md", columns)
     assert csv_path.read_text().splitlines()[2].endswith(",")  # maple: blank steps cell
-    assert markdown_path.read_text().splitlines()[3] == "| maple | 0.300 ± 0.000 | – | – |"
+    assert markdown_path.read_text().splitlines()[3] == "| maple | 0.300 ± 0.000 | – | – | – | – |"
+
+
+def test_success_milestones_count_the_seeds_that_reach_each_level_and_when() -> None:
+    steps = np.arange(1, 6) * 10_000
+    success = [
+        (steps + 3, np.array([0.0, 0.55, 0.4, 0.95, 0.9])),  # 0.5 at its 2nd evaluation, 0.9 at its 4th
+        (steps + 7, np.array([0.0, 0.0, 0.5, 0.6, 0.85])),  # exactly 0.5 counts; 0.9 never
+        (steps, np.zeros(5)),
+    ]
+    rewards = [(x, y) for x, y in success]
+    (row,) = summarise({"Lift": {"hytl": rewards}}, 1, {"Lift": {"hytl": success}})
+    assert (row["success_runs"], row["seeds_to_success_50"], row["seeds_to_success_90"]) == (3, 2, 1)
+    assert row["steps_to_success_50"] == round((20_003 + 30_007) / 2)  # evaluation steps, not interpolated
+    assert row["steps_to_success_90"] == 40_003
+    columns = (("method", lambda row: row["method"]), *CURVE_COLUMNS)
+    cells = [cell(row) for _, cell in columns]
+    assert cells[-2:] == ["25005 (2/3)", "40003 (1/3)"]
+    (never,) = summarise({"Lift": {"sac": rewards[2:]}}, 1, {"Lift": {"sac": success[2:]}})
+    assert never["steps_to_success_50"] is None and CURVE_COLUMNS[-1][1](never) == "– (0/1)"
 
 
 @dataclasses.dataclass(frozen=True)

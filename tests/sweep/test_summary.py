@@ -41,9 +41,12 @@ def test_compositionality_across_seeds_uses_each_seeds_first_successful_final_sk
     assert row["compositionality"] == pytest.approx(2 / 3) and row["compositionality_seeds"] == 2
     assert row["steps_to_90pct"] == 300  # an evaluation step of seed 0, the seed that ends first
     assert row["success_mean"] == 0.5
+    # every evaluation is at 0.5: each seed reaches it at its first evaluation (100 + seed), none 0.9
+    assert (row["seeds_to_success_50"], row["steps_to_success_50"], row["seeds_to_success_90"]) == (4, 102, 0)
     summary.write_summary([row], tmp_path)
     (written,) = csv.DictReader((tmp_path / "summary.csv").open())
     assert written["compositionality_seeds"] == "2"
-    assert "| 0.667 (2 seeds) |" in (tmp_path / "summary.md").read_text()
+    assert written["steps_to_success_50"] == "102" and written["steps_to_success_90"] == ""
+    assert "| 102 (4/4) | – (0/4) | 0.667 (2 seeds) |" in (tmp_path / "summary.md").read_text()
     (single,) = summary.summarise_sweep(trials[:1], tmp_path, window=1)
     assert math.isnan(single["compositionality"]) and summary.format_compositionality(single) == "– (1 seed)"
