@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import PatchCollection
 from matplotlib.patches import Patch, Rectangle
+from matplotlib.ticker import FuncFormatter
 
 #: One colour per primitive, in the one-hot order of ``hytl_envs``.
 PRIMITIVE_COLOURS = {
@@ -172,6 +173,14 @@ def _save(figure: plt.Figure, path: str | Path, tight: bool = True) -> Path:
     return Path(path)
 
 
+def step_tick(value: float, _position: object = None) -> str:
+    """A low-level step count as an axis tick: ``50k``, ``1.5M`` (full counts crowd at 300k)."""
+    for scale, suffix in ((1e6, "M"), (1e3, "k")):
+        if abs(value) >= scale:
+            return f"{value / scale:.4g}{suffix}"
+    return f"{value:.4g}"
+
+
 def plot_curve_grid(
     metrics: Mapping[str, Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]]],
     path: str | Path,
@@ -208,6 +217,7 @@ def plot_curve_grid(
             _draw_curves(axes, curves.get(task, {}), colours, band)
             axes.set_title(task)
             axes.set_xlabel("low-level steps")
+            axes.xaxis.set_major_formatter(FuncFormatter(step_tick))
             axes.set_ylabel(label)
             if ylims and label in ylims:
                 axes.set_ylim(*ylims[label])

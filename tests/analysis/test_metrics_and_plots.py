@@ -18,6 +18,7 @@ from hytl_sb3.analysis.plots import (
     plot_action_sketches,
     plot_attcat_heatmaps,
     plot_curve_grid,
+    step_tick,
 )
 from hytl_sb3.analysis.summaries import CURVE_COLUMNS, mean_on_evaluation_steps, summarise, write_tables
 from hytl_sb3.config import build, load_config_file
@@ -180,6 +181,12 @@ def test_config_files(tmp_path: Path) -> None:
 def _image_shape(path: Path) -> tuple[int, ...]:
     assert path.stat().st_size > 1000
     return matplotlib.image.imread(path).shape
+
+
+def test_step_ticks_are_short_so_300k_runs_do_not_crowd_the_axis() -> None:
+    assert [step_tick(v) for v in (0, 500, 50_000, 150_000, 1_500_000, 2_000_000)] == [
+        "0", "500", "50k", "150k", "1.5M", "2M",
+    ]  # fmt: skip
 
 
 def test_figures_are_written(tmp_path: Path) -> None:
