@@ -19,11 +19,19 @@ reaches 90 % of its final value. It is blank in the CSV file and ``–`` in the 
 where there is no such milestone: the curve never rises (its smoothed final value is not above
 its first) or ends at or below 0 (a fraction of it is no milestone), or no evaluation of any
 seed succeeded (the reward then rose by its shaping terms alone; the success panel is flat at 0).
+It also gives, for success 0.5 and 0.9, the seeds that had an evaluation at that rate or above
+and their mean first step at it (``55000 (2/3)``).
+
+``--csv-dir DIR`` copies each run's ``evaluations.csv`` to ``DIR/<env id>-<method>-seed<N>.csv``,
+the names ``docs/learning`` uses, so a sweep's curves can be committed without its run folders::
+
+    hytl-plot sweeps/lift/* --out docs/learning/lift.png --csv-dir docs/learning
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -71,7 +79,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--smoothing", type=int, default=5, help="moving-average window (evaluations) for the 90%% steps"
     )
+    parser.add_argument(
+        "--csv-dir",
+        type=Path,
+        metavar="DIR",
+        help="also copy each run's evaluations.csv to DIR/<env id>-<method>-seed<N>.csv",
+    )
     return parser
+
+
+def export_evaluations(runs: Sequence[RunFolder], directory: Path) -> list[Path]:
+    """Copy each run's ``evaluations.csv`` (those that have one) to ``directory/<env>-<method>-seed<N>.csv``.
+
+    :raises UsageError: two runs of the same task, method and seed (one would overwrite the other)
+    """
+    sources: dict[str, RunFolder] = {}
+    for run in runs:
+        if not run.evaluations_file.is_file():
+            continue
+        config = run.read_config()
+        name = f"{config['env_id']}-{config['algo']}-seed{config['seed']}.csv"
+        if name in sources:
+            raise UsageError(f"{sources[name]} and {run} are both {name[:-4]}; pass only one of them")
+        sources[name] = run
+    directory.mkdir(parents=True, exist_ok=True)
+    return [Path(shutil.copyfile(run.evaluations_file, directory / name)) for name, run in sources.items()]
 
 
 def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
@@ -104,6 +136,9 @@ def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
     )
     print(markdown_path.read_text(), end="")
     print(f"wrote {args.out}, {csv_path} and {markdown_path}")
+    if args.csv_dir is not None:
+        copied = export_evaluations(runs, args.csv_dir)
+        print(f"copied {len(copied)} evaluations.csv to {args.csv_dir}")
     return rows
 
 

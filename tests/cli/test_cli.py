@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -229,6 +230,33 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
     parent = next(iter(runs.values())).parent
     (parent / "summary.csv").write_text("not a run\n")
     assert plot.run([str(parent), str(parent / "summary.csv"), "--out", str(tmp_path / "again.png")]) == rows
+    # the per-run curves, named as docs/learning names them
+    plot.run(
+        [
+            *(str(path) for path in runs.values()),
+            "--out",
+            str(tmp_path / "c.png"),
+            "--csv-dir",
+            str(tmp_path / "csv"),
+        ]
+    )
+    names = sorted(path.name for path in (tmp_path / "csv").iterdir())
+    assert names == [f"HyTL-Lift-v0-{algo}-seed{seed}.csv" for algo in ("hytl", "maple") for seed in (0, 1)]
+    source = RunFolder(runs[("maple", 1)]).evaluations_file
+    assert (tmp_path / "csv" / "HyTL-Lift-v0-maple-seed1.csv").read_bytes() == source.read_bytes()
+    copy = tmp_path / "copy"
+    shutil.copytree(runs[("hytl", 0)], copy)
+    with pytest.raises(UsageError, match="are both HyTL-Lift-v0-hytl-seed0; pass only one"):
+        plot.run(
+            [
+                str(runs[("hytl", 0)]),
+                str(copy),
+                "--out",
+                str(tmp_path / "d.png"),
+                "--csv-dir",
+                str(tmp_path / "x"),
+            ]
+        )
 
 
 def test_console_scripts_are_installed() -> None:
