@@ -58,6 +58,11 @@ def scripted_transitions(
     policy = make_policy(env)
     observation, _ = env.reset(seed=seed)
     rollout = None
+
+    def plan(first_observations: dict[str, np.ndarray]) -> np.ndarray:
+        """Sampled waypoints only: the rollout's planner (``plan_waypoints`` adds log-probabilities)."""
+        return model.plan_waypoints(first_observations)[0]
+
     if model.use_waypoints:
         rollout = WaypointRollout(
             1,
@@ -70,7 +75,7 @@ def scripted_transitions(
             1,
         )
         start = _vectorised(observation)
-        rollout.start(start, model.plan_waypoints(start)[0])
+        rollout.start(start, plan(start))
     allowed = None if model.allowed_primitives is None else set(model.allowed_primitives)
     transitions, success = [], False
     while True:
@@ -87,7 +92,7 @@ def scripted_transitions(
         done = np.array([terminated or truncated])
         if rollout is not None:
             waypoint, next_waypoint, stored_reward = rollout.transition(
-                obs, next_obs, next_obs, stored_reward, np.array([False]), model.plan_waypoints
+                obs, next_obs, next_obs, stored_reward, np.array([False]), plan
             )
             obs, next_obs = with_waypoint(obs, waypoint), with_waypoint(next_obs, next_waypoint)
         transitions.append(
