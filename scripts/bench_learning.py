@@ -44,10 +44,11 @@ import numpy as np
 
 from hytl_envs.console import ScriptParser, env_id, positive_int
 from hytl_envs.registration import ENV_IDS, MAX_TASK_REWARD
+from hytl_sb3.metrics import first_step_at_level
 from hytl_sb3.presets import PRESETS, PROFILES
 from hytl_sb3.runs import RunFolder
 
-#: Low-level steps per run by default: the issue's budgets (Lift 100k, Stack 300k) and what a
+#: Low-level steps per run by default: the budgets of docs/learning (Lift 100k, Stack 300k) and what a
 #: few hours of two CPU cores allow for the other three.
 DEFAULT_STEPS = {
     "HyTL-Lift-v0": 100_000,
@@ -129,8 +130,8 @@ def training_seconds(run_dir: Path) -> float:
 
 
 def first_at(steps: np.ndarray, success: np.ndarray, level: float) -> str:
-    reached = np.flatnonzero(success >= level)
-    return f"{steps[reached[0]]:.0f}" if reached.size else "not reached"
+    step = first_step_at_level(steps, success, level)
+    return "not reached" if step is None else str(step)
 
 
 def report(args: Namespace) -> None:
