@@ -27,7 +27,7 @@ import numpy as np
 
 from hytl_envs.registration import MAX_TASK_REWARD
 from hytl_sb3.metrics import first_step_at_level, steps_to_fraction_of_final
-from hytl_sb3.runs import RunFolder
+from hytl_sb3.runs import ExportedEvaluations, RunFolder
 
 #: The success rates whose first evaluation each seed reaches, in the summary rows.
 SUCCESS_LEVELS = (0.5, 0.9)
@@ -68,11 +68,13 @@ METRICS = {
 
 
 def collect_curves(
-    runs: Iterable[RunFolder],
+    runs: Iterable[RunFolder | ExportedEvaluations],
     metrics: Sequence[str] = ("normalized",),
-    on_skip: Callable[[RunFolder], None] | None = None,
+    on_skip: Callable[[RunFolder | ExportedEvaluations], None] | None = None,
 ) -> dict[str, Curves]:
     """The curves of the runs that have evaluations, per metric (of :data:`METRICS`), task and method.
+
+    ``runs`` are run folders or exported ``<env id>-<method>-seed<N>.csv`` files.
 
     :param on_skip: called with each run that has no evaluation yet
     """

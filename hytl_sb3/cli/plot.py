@@ -26,6 +26,11 @@ and their mean first step at it (``55000 (2/3)``).
 the names ``docs/learning`` uses, so a sweep's curves can be committed without its run folders::
 
     hytl-plot sweeps/lift/* --out docs/learning/lift.png --csv-dir docs/learning
+
+Files of those names are inputs too (:mod:`hytl_sb3.runs.exported`), alone or beside run folders,
+so a figure of ``docs/learning`` is redrawn from its committed CSV files::
+
+    hytl-plot docs/learning/lift/HyTL-Lift-v0-hytl-cpu-seed*.csv --out lift.png
 """
 
 from __future__ import annotations
@@ -46,7 +51,8 @@ from hytl_sb3.analysis.summaries import (
     write_tables,
 )
 from hytl_sb3.cli.common import UsageError, console_entry
-from hytl_sb3.runs import RunFolder, find_runs
+from hytl_sb3.runs import RunFolder
+from hytl_sb3.runs.exported import ExportedEvaluations, exported_name, find_curve_sources
 
 #: The reward axes of ``--y``.
 Y_AXES = ("normalized", "raw")
@@ -67,7 +73,11 @@ def columns(y: str) -> tuple[Column, ...]:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hytl-plot", description="Learning curves of hytl-train runs.")
     parser.add_argument(
-        "run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="run folders, or folders holding them"
+        "run_dirs",
+        type=Path,
+        nargs="+",
+        metavar="RUN_DIR",
+        help="run folders, exported <env id>-<method>-seed<N>.csv files, or folders holding either",
     )
     parser.add_argument("--out", type=Path, required=True, metavar="FILE.png")
     parser.add_argument(
@@ -88,31 +98,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def export_evaluations(runs: Sequence[RunFolder], directory: Path) -> list[Path]:
+def export_evaluations(runs: Sequence[RunFolder | ExportedEvaluations], directory: Path) -> list[Path]:
     """Copy each run's ``evaluations.csv`` (those that have one) to ``directory/<env>-<method>-seed<N>.csv``.
+
+    An exported file that already is that file is left as it is.
 
     :raises UsageError: two runs of the same task, method and seed (one would overwrite the other)
     """
-    sources: dict[str, RunFolder] = {}
+    sources: dict[str, RunFolder | ExportedEvaluations] = {}
     for run in runs:
         if not run.evaluations_file.is_file():
             continue
-        config = run.read_config()
-        name = f"{config['env_id']}-{config['algo']}-seed{config['seed']}.csv"
+        name = exported_name(run.read_config())
         if name in sources:
             raise UsageError(f"{sources[name]} and {run} are both {name[:-4]}; pass only one of them")
         sources[name] = run
     directory.mkdir(parents=True, exist_ok=True)
-    return [Path(shutil.copyfile(run.evaluations_file, directory / name)) for name, run in sources.items()]
+    copied = []
+    for name, run in sources.items():
+        target = directory / name
+        if not (target.exists() and target.samefile(run.evaluations_file)):
+            shutil.copyfile(run.evaluations_file, target)
+        copied.append(target)
+    return copied
 
 
 def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """Run ``hytl-plot``; returns the summary rows."""
     args = build_parser().parse_args(argv)
-    runs = find_runs(args.run_dirs)
+    runs = find_curve_sources(args.run_dirs)
     if not runs:
         raise UsageError(
-            f"no hytl-train run folder (with {RunFolder.CONFIG}) in {', '.join(map(str, args.run_dirs))}"
+            f"no hytl-train run folder (with {RunFolder.CONFIG}) nor exported evaluations "
+            f"(<env id>-<method>-seed<N>.csv) in {', '.join(map(str, args.run_dirs))}"
         )
     curves = collect_curves(
         runs,

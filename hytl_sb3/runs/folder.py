@@ -60,6 +60,15 @@ def read_json_table(path: Path, error: type[RunError] = RunError) -> dict[str, A
     return table
 
 
+def read_evaluations_csv(path: Path) -> dict[str, np.ndarray]:
+    """The columns of an ``evaluations.csv`` as float arrays (empty when it has no row)."""
+    with path.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows:
+        return {}
+    return {key: np.array([float(row[key]) for row in rows]) for key in rows[0]}
+
+
 def write_json_atomic(path: Path, payload: Any) -> None:
     """Write JSON next to ``path`` and rename it into place (atomic on POSIX)."""
     temporary = path.with_name(f".tmp_{path.name}")  # the prefix RunFolder.temporary uses
@@ -245,11 +254,7 @@ class RunFolder:
         """The columns of ``evaluations.csv`` as float arrays (empty when there is none)."""
         if not self.evaluations_file.is_file():
             return {}
-        with self.evaluations_file.open() as handle:
-            rows = list(csv.DictReader(handle))
-        if not rows:
-            return {}
-        return {key: np.array([float(row[key]) for row in rows]) for key in rows[0]}
+        return read_evaluations_csv(self.evaluations_file)
 
     def append_evaluation(self, row: dict[str, Any], fields: Sequence[str]) -> None:
         """Append one row to ``evaluations.csv`` (writing the header first if it is new)."""

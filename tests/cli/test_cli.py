@@ -244,6 +244,10 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
     assert names == [f"HyTL-Lift-v0-{algo}-seed{seed}.csv" for algo in ("hytl", "maple") for seed in (0, 1)]
     source = RunFolder(runs[("maple", 1)]).evaluations_file
     assert (tmp_path / "csv" / "HyTL-Lift-v0-maple-seed1.csv").read_bytes() == source.read_bytes()
+    # the exported files are inputs too: without the run folders, the same curves and table
+    from_csv = tmp_path / "from_csv.png"
+    plot.run([str(tmp_path / "csv"), "--out", str(from_csv), "--csv-dir", str(tmp_path / "csv")])
+    assert from_csv.with_suffix(".md").read_text() == out.with_suffix(".md").read_text()
     copy = tmp_path / "copy"
     shutil.copytree(runs[("hytl", 0)], copy)
     with pytest.raises(UsageError, match="are both HyTL-Lift-v0-hytl-seed0; pass only one"):
