@@ -236,7 +236,10 @@ _CPU_SCALE: dict[str, Any] = {
 #:   rate (they answer a collapse within a few hundred gradient steps), the discrete temperature
 #:   kept out of the critic target (holding the near-uniform choice takes α_k ≈ 15, whose entropy
 #:   bonus would inflate Q to ~700 and leave it deflating long after the switch), LayerNorm in
-#:   the critics, and the networks' learning rate cut to 1e-4 once the entropy targets switch.
+#:   the critics, the networks' learning rate cut to 1e-4 once the entropy targets switch, and
+#:   a discrete entropy target of 0.25 ln K after the switch on every task (MAPLE: 0.5 ln K,
+#:   0.375 ln K on Peg Insertion), so that the training episodes' primitive choice is close to
+#:   the one the deterministic policy makes.
 PROFILES: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu-maple": dict(_CPU_SCALE),
@@ -248,6 +251,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "discrete_entropy_backup": False,
         "critic_layer_norm": True,
         "learning_rate_after_switch": 1e-4,
+        "discrete_entropy_scales": (0.97, 0.25),
     },
 }
 

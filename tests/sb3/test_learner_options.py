@@ -187,6 +187,7 @@ def test_the_paper_profile_keeps_maples_update() -> None:
         "discrete_entropy_backup",
         "max_grad_norm",
         "learning_rate_after_switch",
+        "discrete_entropy_scales",
     ):
         assert option not in PROFILES["paper"]
 

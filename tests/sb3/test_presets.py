@@ -109,6 +109,12 @@ def test_a_tasks_discrete_entropy_factor_sets_the_second_phase_target(fake_env_c
     maples = make_model("maple", PegLikeEnv(), seed=0, discrete_entropy_scales=(0.97, 0.5), **TINY)
     assert maples.discrete_entropy_scales == (0.97, 0.5)
     assert make_model("maple", make_env(), seed=0, **TINY).discrete_entropy_scales == (0.97, 0.5)
+    # the cpu profile sets its own second-phase target on every task, Peg Insertion's included
+    for env in (PegLikeEnv(), make_env()):
+        cpu = make_model("maple", env, profile="cpu", seed=0, **TINY)
+        assert cpu.discrete_entropy_scales == (0.97, 0.25)
+        cpu._n_updates = cpu.entropy_switch_steps
+        assert cpu.target_entropies()[0] == pytest.approx(0.25 * np.log(5))
 
 
 def test_every_hybrid_sac_argument_is_a_preset_field_passed_unchanged(fake_env_class) -> None:
