@@ -30,7 +30,7 @@ the names ``docs/learning`` uses, so a sweep's curves can be committed without i
 Files of those names are inputs too (:mod:`hytl_sb3.runs.exported`), alone or beside run folders,
 so a figure of ``docs/learning`` is redrawn from its committed CSV files::
 
-    hytl-plot docs/learning/lift/HyTL-Lift-v0-hytl-cpu-seed*.csv --out lift.png
+    hytl-plot docs/learning/lift/HyTL-Lift-v0-hytl-cpu-seed*.csv --out runs/lift.png
 """
 
 from __future__ import annotations

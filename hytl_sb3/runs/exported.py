@@ -6,7 +6,7 @@ under that name, the way ``docs/learning`` keeps its curves without the run fold
 evaluations, so the figures and tables of ``hytl-plot`` can be redrawn from the committed CSV
 files alone::
 
-    hytl-plot docs/learning/lift/HyTL-Lift-v0-hytl-cpu-seed*.csv --out lift.png
+    hytl-plot docs/learning/lift/HyTL-Lift-v0-hytl-cpu-seed*.csv --out runs/lift.png
 """
 
 from __future__ import annotations

@@ -111,6 +111,6 @@ def test_fingerprint_is_reproducible_and_sees_a_change_of_behaviour(monkeypatch)
     fingerprint = load_script("fingerprint")
     first = fingerprint.fingerprint("maple", "cpu", 45, 2)
     assert first == fingerprint.fingerprint("maple", "cpu", 45, 2)
-    assert re.fullmatch(r"maple [0-9a-f]{16} [0-9a-f]{16} 45 \d+ [0-9a-f]{16} \(0\.97, 0\.5\)", first)
+    assert re.fullmatch(r"maple [0-9a-f]{16} [0-9a-f]{16} 45 \d+ [0-9a-f]{16} \(0\.97, 0\.25\)", first)
     # One more primitive call learned is a different fingerprint (at least the stored rows differ).
     assert fingerprint.fingerprint("maple", "cpu", 46, 2).split()[1:3] != first.split()[1:3]
