@@ -47,6 +47,7 @@ from hytl_envs.registration import ENV_IDS, MAX_TASK_REWARD
 from hytl_sb3.metrics import first_step_at_level
 from hytl_sb3.presets import PRESETS, PROFILES
 from hytl_sb3.runs import RunFolder
+from hytl_sb3.runs.exported import exported_name
 
 #: Low-level steps per run by default: the budgets of docs/learning (Lift 100k, Stack 300k) and what a
 #: few hours of two CPU cores allow for the other three.
@@ -160,7 +161,8 @@ def report(args: Namespace) -> None:
                     continue
                 runs.append((seed, rows, training_seconds(run_dir)))
                 shutil.copyfile(
-                    RunFolder(run_dir).evaluations_file, args.docs / f"{task}-{algo}-seed{seed}.csv"
+                    RunFolder(run_dir).evaluations_file,
+                    args.docs / exported_name({"env_id": task, "algo": algo, "seed": seed}),
                 )
             if not runs:
                 continue
