@@ -84,3 +84,40 @@ def test_scripts_keep_robosuite_quiet_unless_verbose(monkeypatch: pytest.MonkeyP
         assert not robosuite_is_quiet()  # --verbose lets them through
     finally:
         quiet_robosuite(verbose=False)
+
+
+PAPER_METHODS = {"sac", "maple", "maple-way", "maple-ltl2action", "traps-tf-ltl", "hytl"}
+#: The sweep files in scripts/ and the grid each one's comment and the docs promise: methods,
+#: seeds, the low-level step budget per task and the profile.
+SWEEP_FILES = {
+    "scripts/lift_comparison.toml": (PAPER_METHODS, (0, 1, 2), {"HyTL-Lift-v0": 100_000}, "cpu"),
+    "scripts/stack.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
+    "scripts/reproduce_paper.toml": (
+        PAPER_METHODS,
+        tuple(range(6)),
+        {
+            "HyTL-Stack-v0": 3_000_000,
+            "HyTL-NutAssembly-v0": 6_000_000,
+            "HyTL-Cleanup-v0": 9_000_000,
+            "HyTL-PegInsertion-v0": 9_000_000,
+        },
+        None,  # the paper's settings: no profile
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SWEEP_FILES))
+def test_sweep_files_expand_to_their_grids(name: str) -> None:
+    from hytl_sb3.sweep.grid import expand, load_sweep_config
+
+    methods, seeds, steps, profile = SWEEP_FILES[name]
+    trials = expand(load_sweep_config(ROOT / name))
+    assert len(trials) == len(methods) * len(seeds) * len(steps)
+    assert {trial.method for trial in trials} == methods
+    assert sorted({trial.seed for trial in trials}) == list(seeds)
+    assert {trial.task: trial.options["steps"] for trial in trials} == steps
+    assert {trial.options.get("profile") for trial in trials} == {profile}
+
+
+def test_every_sweep_file_in_scripts_is_checked() -> None:
+    assert {f"scripts/{path.name}" for path in (ROOT / "scripts").glob("*.toml")} == set(SWEEP_FILES)
