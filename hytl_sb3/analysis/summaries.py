@@ -13,6 +13,12 @@ also gives, for each level of :data:`SUCCESS_LEVELS`, how many seeds had an eval
 success rate or above and the mean low-level step of the first such evaluation over those seeds
 (:func:`hytl_sb3.metrics.first_step_at_level`): ``55000 (2/3)`` reads "two of three seeds
 reached it, at 55k low-level steps on average".
+
+The paper's compositionality across seeds (:func:`compositionality_fields`): each run
+contributes the task sketch of one successful episode, the first, of its last evaluation
+(:func:`final_sketch`), and the score is the mean pairwise similarity of those sketches
+(:func:`hytl_sb3.metrics.compositionality_score`). A run whose last evaluation had no success,
+or that has no record of it, contributes none; with fewer than two sketches it is undefined.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from hytl_envs.registration import MAX_TASK_REWARD
-from hytl_sb3.metrics import first_step_at_level, steps_to_fraction_of_final
+from hytl_sb3.metrics import compositionality_score, first_step_at_level, steps_to_fraction_of_final
 from hytl_sb3.runs import ExportedEvaluations, RunFolder
 
 #: The success rates whose first evaluation each seed reaches, in the summary rows.
@@ -92,6 +98,50 @@ def collect_curves(
             curve = METRICS[name].read(config["env_id"], evaluations)
             curves[name][config["env_id"]][config["algo"]].append(curve)
     return curves
+
+
+def final_sketch(
+    run: RunFolder | ExportedEvaluations, evaluations: dict[str, np.ndarray]
+) -> list[str] | None:
+    """The task sketch of the first successful episode of the run's last evaluation, if any.
+
+    ``None`` when that evaluation had no success, or when the run's record of sketches is not
+    of its last evaluation (a run of an earlier version, or an export without its sketches).
+    """
+    record = run.read_evaluation_sketches()
+    if record is None or not len(evaluations) or record[0] != int(evaluations["low_level_steps"][-1]):
+        return None
+    return record[1][0] if record[1] else None
+
+
+def collect_final_sketches(
+    runs: Iterable[RunFolder | ExportedEvaluations],
+) -> dict[tuple[str, str], list[list[str]]]:
+    """Per ``(task, method)``, the :func:`final_sketch` of each run that has one."""
+    sketches: dict[tuple[str, str], list[list[str]]] = collections.defaultdict(list)
+    for run in runs:
+        evaluations = run.read_evaluations()
+        sketch = final_sketch(run, evaluations) if evaluations else None
+        if sketch is not None:
+            config = run.read_config()
+            sketches[(config["env_id"], config["algo"])].append(sketch)
+    return sketches
+
+
+def compositionality_fields(sketches: Sequence[Sequence[str]]) -> dict[str, Any]:
+    """``compositionality`` (across the seeds' final sketches) and ``compositionality_seeds``."""
+    return {"compositionality": compositionality_score(sketches), "compositionality_seeds": len(sketches)}
+
+
+def format_compositionality(row: dict[str, Any]) -> str:
+    """``0.812 (3 seeds)``, or ``– (1 seed)`` where it is undefined."""
+    seeds = row["compositionality_seeds"]
+    value = "–" if not np.isfinite(row["compositionality"]) else f"{row['compositionality']:.3f}"
+    return f"{value} ({seeds} seed{'' if seeds == 1 else 's'})"
+
+
+#: The Markdown column of :func:`compositionality_fields`.
+COMPOSITIONALITY_COLUMN = ("compositionality across seeds", format_compositionality)
 
 
 def mean_on_evaluation_steps(seeds: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:

@@ -20,10 +20,13 @@ where there is no such milestone: the curve never rises (its smoothed final valu
 its first) or ends at or below 0 (a fraction of it is no milestone), or no evaluation of any
 seed succeeded (the reward then rose by its shaping terms alone; the success panel is flat at 0).
 It also gives, for success 0.5 and 0.9, the seeds that had an evaluation at that rate or above
-and their mean first step at it (``55000 (2/3)``).
+and their mean first step at it (``55000 (2/3)``), and the paper's compositionality across
+seeds: the mean pairwise similarity of the seeds' final task sketches (the first successful
+episode of each run's last evaluation; undefined, ``–``, with fewer than two).
 
 ``--csv-dir DIR`` copies each run's ``evaluations.csv`` to ``DIR/<env id>-<method>-seed<N>.csv``,
-the names ``docs/learning`` uses, so a sweep's curves can be committed without its run folders::
+the names ``docs/learning`` uses, with each run's ``evaluation_sketches.json`` beside it as
+``….sketches.json``, so a sweep's curves can be committed without its run folders::
 
     hytl-plot sweeps/lift/* --out docs/learning/lift.png --csv-dir docs/learning
 
@@ -43,16 +46,19 @@ from typing import Any
 
 from hytl_sb3.analysis.plots import plot_curve_grid
 from hytl_sb3.analysis.summaries import (
+    COMPOSITIONALITY_COLUMN,
     METRICS,
     Column,
     collect_curves,
+    collect_final_sketches,
+    compositionality_fields,
     curve_columns,
     summarise,
     write_tables,
 )
 from hytl_sb3.cli.common import UsageError, console_entry
 from hytl_sb3.runs import RunFolder
-from hytl_sb3.runs.exported import ExportedEvaluations, exported_name, find_curve_sources
+from hytl_sb3.runs.exported import ExportedEvaluations, exported_name, find_curve_sources, sketches_name
 
 #: The reward axes of ``--y``.
 Y_AXES = ("normalized", "raw")
@@ -67,6 +73,7 @@ def columns(y: str) -> tuple[Column, ...]:
         ("method", lambda row: row["method"]),
         ("runs", lambda row: str(row["runs"])),
         *curve_columns(y),
+        COMPOSITIONALITY_COLUMN,
     )
 
 
@@ -93,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--csv-dir",
         type=Path,
         metavar="DIR",
-        help="also copy each run's evaluations.csv to DIR/<env id>-<method>-seed<N>.csv",
+        help="also copy each run's evaluations.csv to DIR/<env id>-<method>-seed<N>.csv "
+        "(and its evaluation_sketches.json to DIR/<env id>-<method>-seed<N>.sketches.json)",
     )
     return parser
 
@@ -101,7 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
 def export_evaluations(runs: Sequence[RunFolder | ExportedEvaluations], directory: Path) -> list[Path]:
     """Copy each run's ``evaluations.csv`` (those that have one) to ``directory/<env>-<method>-seed<N>.csv``.
 
-    An exported file that already is that file is left as it is.
+    Its ``evaluation_sketches.json``, where it has one, goes beside it as
+    ``<env>-<method>-seed<N>.sketches.json``. An exported file that already is that file is
+    left as it is. Returns the evaluations files.
 
     :raises UsageError: two runs of the same task, method and seed (one would overwrite the other)
     """
@@ -117,8 +127,12 @@ def export_evaluations(runs: Sequence[RunFolder | ExportedEvaluations], director
     copied = []
     for name, run in sources.items():
         target = directory / name
-        if not (target.exists() and target.samefile(run.evaluations_file)):
-            shutil.copyfile(run.evaluations_file, target)
+        for source, destination in (
+            (run.evaluations_file, target),
+            (run.evaluation_sketches_file, directory / sketches_name(target)),
+        ):
+            if source.is_file() and not (destination.exists() and destination.samefile(source)):
+                shutil.copyfile(source, destination)
         copied.append(target)
     return copied
 
@@ -149,6 +163,9 @@ def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
         tasks_per_row=TASKS_PER_ROW,
     )
     rows = summarise(rewards, args.smoothing, successes, y=args.y)
+    sketches = collect_final_sketches(runs)
+    for row in rows:
+        row.update(compositionality_fields(sketches.get((row["task"], row["method"]), [])))
     csv_path, markdown_path = write_tables(
         rows, args.out.with_suffix(".csv"), args.out.with_suffix(".md"), columns(args.y)
     )

@@ -7,6 +7,10 @@ evaluations, so the figures and tables of ``hytl-plot`` can be redrawn from the 
 files alone::
 
     hytl-plot docs/learning/lift/HyTL-Lift-v0-hytl-cpu-seed*.csv --out runs/lift.png
+
+Beside it, ``<env id>-<method>-seed<N>.sketches.json`` is the run's ``evaluation_sketches.json``
+(the task sketches of its last evaluation's successful episodes), where the run has one: what
+the compositionality score across seeds needs.
 """
 
 from __future__ import annotations
@@ -19,7 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from hytl_sb3.runs.folder import RunError, RunFolder, find_runs, read_evaluations_csv
+from hytl_sb3.runs.folder import (
+    RunError,
+    RunFolder,
+    find_runs,
+    read_evaluation_sketches_file,
+    read_evaluations_csv,
+)
 
 #: ``<env id>-<method>-seed<N>.csv``: the env id ends at its version (``-v0``), the method is
 #: everything up to ``-seed`` (it may hold dashes: ``hytl-cpu-utd2``).
@@ -31,12 +41,18 @@ def exported_name(config: Mapping[str, Any]) -> str:
     return f"{config['env_id']}-{config['algo']}-seed{config['seed']}.csv"
 
 
+def sketches_name(exported: str | Path) -> str:
+    """The name of the sketches file beside an exported evaluations file: ``….sketches.json``."""
+    return Path(exported).name.removesuffix(".csv") + ".sketches.json"
+
+
 @dataclass(frozen=True)
 class ExportedEvaluations:
     """One exported ``evaluations.csv``, read as a run: its task, method and seed come from its name.
 
     It offers the part of :class:`~hytl_sb3.runs.RunFolder` that curves and tables need
-    (``read_config``, ``read_evaluations``, ``evaluations_file``).
+    (``read_config``, ``read_evaluations``, ``evaluations_file``, ``read_evaluation_sketches``,
+    ``evaluation_sketches_file``: the ``.sketches.json`` file beside it, if there is one).
 
     :raises RunError: a name that is not ``<env id>-<method>-seed<N>.csv``
     """
@@ -64,6 +80,17 @@ class ExportedEvaluations:
     @property
     def evaluations_file(self) -> Path:
         return self.path
+
+    @property
+    def evaluation_sketches_file(self) -> Path:
+        return self.path.with_name(sketches_name(self.path))
+
+    def read_evaluation_sketches(self) -> tuple[int, list[list[str]]] | None:
+        """The step and sketches of the file beside it (``None`` where it has none).
+
+        :raises RunError: for a malformed file
+        """
+        return read_evaluation_sketches_file(self.evaluation_sketches_file)
 
     def read_config(self) -> dict[str, Any]:
         """The task, method and seed the file's name gives (a run folder's ``config.json`` holds more)."""

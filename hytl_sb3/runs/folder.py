@@ -69,6 +69,24 @@ def read_evaluations_csv(path: Path) -> dict[str, np.ndarray]:
     return {key: np.array([float(row[key]) for row in rows]) for key in rows[0]}
 
 
+def read_evaluation_sketches_file(path: Path) -> tuple[int, list[list[str]]] | None:
+    """``(low_level_steps, sketches)`` of an ``evaluation_sketches.json`` (``None`` if there is no file).
+
+    :raises RunError: for a malformed file
+    """
+    if not path.is_file():
+        return None
+    table = read_json_table(path)
+    steps, sketches = table.get("low_level_steps"), table.get("sketches")
+    if (
+        not isinstance(steps, int)
+        or not isinstance(sketches, list)
+        or not all(isinstance(sketch, list) for sketch in sketches)
+    ):
+        raise RunError(f"{path} is corrupt: no low_level_steps and sketches")
+    return steps, [[str(name) for name in sketch] for sketch in sketches]
+
+
 def write_json_atomic(path: Path, payload: Any) -> None:
     """Write JSON next to ``path`` and rename it into place (atomic on POSIX)."""
     temporary = path.with_name(f".tmp_{path.name}")  # the prefix RunFolder.temporary uses
@@ -280,17 +298,7 @@ class RunFolder:
         :return: ``None`` when the run has none (a run of an earlier version, or not evaluated yet)
         :raises RunError: for a malformed file
         """
-        if not self.evaluation_sketches_file.is_file():
-            return None
-        table = read_json_table(self.evaluation_sketches_file)
-        steps, sketches = table.get("low_level_steps"), table.get("sketches")
-        if (
-            not isinstance(steps, int)
-            or not isinstance(sketches, list)
-            or not all(isinstance(sketch, list) for sketch in sketches)
-        ):
-            raise RunError(f"{self.evaluation_sketches_file} is corrupt: no low_level_steps and sketches")
-        return steps, [[str(name) for name in sketch] for sketch in sketches]
+        return read_evaluation_sketches_file(self.evaluation_sketches_file)
 
     def truncate_evaluations(self, low_level_steps: int) -> None:
         """Drop the rows of ``evaluations.csv`` made after ``low_level_steps`` (atomically)."""

@@ -31,11 +31,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from hytl_sb3.analysis.summaries import (
+    COMPOSITIONALITY_COLUMN,
     CURVE_COLUMNS,
     SUCCESS_LEVELS,
+    compositionality_fields,
+    final_sketch,
     level_name,
     normalized_curve,
     success_curve,
@@ -43,8 +44,6 @@ from hytl_sb3.analysis.summaries import (
     summarise,
     write_tables,
 )
-from hytl_sb3.metrics import compositionality_score
-from hytl_sb3.runs import RunFolder
 from hytl_sb3.sweep.grid import Trial
 from hytl_sb3.sweep.trial import checkpoint_steps, trial_log, trial_state
 
@@ -73,27 +72,8 @@ COLUMNS = (
     ("method", lambda row: row["method"]),
     ("runs finished", lambda row: f"{row['runs_finished']}/{row['runs']}"),
     *CURVE_COLUMNS,
-    ("compositionality across seeds", lambda row: format_compositionality(row)),
+    COMPOSITIONALITY_COLUMN,
 )
-
-
-def format_compositionality(row: dict[str, Any]) -> str:
-    """``0.812 (3 seeds)``, or ``– (1 seed)`` where it is undefined."""
-    seeds = row["compositionality_seeds"]
-    value = "–" if not np.isfinite(row["compositionality"]) else f"{row['compositionality']:.3f}"
-    return f"{value} ({seeds} seed{'' if seeds == 1 else 's'})"
-
-
-def final_sketch(run: RunFolder, evaluations: dict[str, np.ndarray]) -> list[str] | None:
-    """The task sketch of the first successful episode of the run's last evaluation, if any.
-
-    ``None`` when that evaluation had no success, or when the run's record of sketches is not
-    of its last evaluation (a run of an earlier version has none).
-    """
-    record = run.read_evaluation_sketches()
-    if record is None or record[0] != int(evaluations["low_level_steps"][-1]) or not record[1]:
-        return None
-    return record[1][0]
 
 
 #: The fields of a row that :func:`hytl_sb3.analysis.summaries.summarise` computes.
@@ -132,8 +112,7 @@ def summarise_sweep(trials: Sequence[Trial], sweep_dir: str | Path, window: int 
         else:
             row.update({key: float("nan") for key in SUMMARY_FIELDS} | success_milestones([]))
             row["steps_to_90pct"] = None
-        row["compositionality"] = compositionality_score(sketches)
-        row["compositionality_seeds"] = len(sketches)
+        row.update(compositionality_fields(sketches))
         rows.append(row)
     return rows
 

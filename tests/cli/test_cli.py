@@ -216,8 +216,9 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
     assert all(row["task"] == "HyTL-Lift-v0" for row in rows)
     _image_size(out)
     assert "| HyTL-Lift-v0 | hytl | 2 |" in out.with_suffix(".md").read_text()
+    assert "compositionality across seeds" in out.with_suffix(".md").read_text()
     table = list(csv.DictReader(out.with_suffix(".csv").open()))
-    assert {"success_mean", "success_std", "y"} <= set(table[0])
+    assert {"success_mean", "success_std", "y", "compositionality", "compositionality_seeds"} <= set(table[0])
     evaluated = {
         step for path in runs.values() for step in RunFolder(path).read_evaluations()["low_level_steps"]
     }
@@ -229,7 +230,9 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
     # a folder holding runs (a sweep folder, say) is searched for them; files in it are passed over
     parent = next(iter(runs.values())).parent
     (parent / "summary.csv").write_text("not a run\n")
-    assert plot.run([str(parent), str(parent / "summary.csv"), "--out", str(tmp_path / "again.png")]) == rows
+    again = plot.run([str(parent), str(parent / "summary.csv"), "--out", str(tmp_path / "again.png")])
+    assert [row["method"] for row in again] == [row["method"] for row in rows]
+    assert (tmp_path / "again.md").read_text() == out.with_suffix(".md").read_text()
     # the per-run curves, named as docs/learning names them
     plot.run(
         [
@@ -241,7 +244,14 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
         ]
     )
     names = sorted(path.name for path in (tmp_path / "csv").iterdir())
-    assert names == [f"HyTL-Lift-v0-{algo}-seed{seed}.csv" for algo in ("hytl", "maple") for seed in (0, 1)]
+    assert names == [
+        f"HyTL-Lift-v0-{algo}-seed{seed}{suffix}"
+        for algo in ("hytl", "maple")
+        for seed in (0, 1)
+        for suffix in (".csv", ".sketches.json")
+    ]
+    sketches = RunFolder(runs[("hytl", 0)]).evaluation_sketches_file
+    assert (tmp_path / "csv" / "HyTL-Lift-v0-hytl-seed0.sketches.json").read_bytes() == sketches.read_bytes()
     source = RunFolder(runs[("maple", 1)]).evaluations_file
     assert (tmp_path / "csv" / "HyTL-Lift-v0-maple-seed1.csv").read_bytes() == source.read_bytes()
     # the exported files are inputs too: without the run folders, the same curves and table

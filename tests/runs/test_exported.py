@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hytl_sb3.analysis.summaries import collect_curves
+from hytl_sb3.analysis.summaries import collect_curves, collect_final_sketches, compositionality_fields
 from hytl_sb3.runs import ExportedEvaluations, RunError, RunFolder, find_curve_sources
-from hytl_sb3.runs.exported import exported_name
+from hytl_sb3.runs.exported import exported_name, sketches_name
 
 HEADER = "low_level_steps,primitive_calls,success_rate,mean_return,std_return,mean_step_reward\n"
 
@@ -96,3 +96,32 @@ def test_a_seed_given_both_as_a_run_and_as_its_export_is_refused(tmp_path: Path)
         find_curve_sources([run.path, exported])
     # the same file twice is one source
     assert len(find_curve_sources([exported, exported, tmp_path / "csv"])) == 1
+
+
+def write_sketches(exported: Path, low_level_steps: int, sketches: list[list[str]]) -> Path:
+    path = exported.with_name(sketches_name(exported))
+    path.write_text(json.dumps({"low_level_steps": low_level_steps, "sketches": sketches}))
+    return path
+
+
+def test_compositionality_across_seeds_reads_the_sketches_beside_the_exports(tmp_path: Path) -> None:
+    seeds = [
+        write_evaluations(tmp_path / f"HyTL-Lift-v0-hytl-seed{seed}.csv", [0.5, 1.0]) for seed in range(4)
+    ]
+    write_sketches(seeds[0], 20_000, [["grasp", "reach"], ["atomic"]])  # the first one counts
+    write_sketches(seeds[1], 20_000, [["grasp", "reach", "reach"]])
+    write_sketches(seeds[2], 10_000, [["push"]])  # of an earlier evaluation than the last: none
+    # seeds[3] has no sketches file: none either
+    exports = [ExportedEvaluations(path) for path in seeds]
+    assert exports[0].read_evaluation_sketches() == (20_000, [["grasp", "reach"], ["atomic"]])
+    assert exports[3].read_evaluation_sketches() is None
+    sketches = collect_final_sketches(exports)
+    assert sketches == {("HyTL-Lift-v0", "hytl"): [["grasp", "reach"], ["grasp", "reach", "reach"]]}
+    fields = compositionality_fields(sketches[("HyTL-Lift-v0", "hytl")])
+    assert fields == {"compositionality": pytest.approx(1 - 1 / 3), "compositionality_seeds": 2}
+    assert np.isnan(compositionality_fields([["grasp"]])["compositionality"])  # one seed: undefined
+    write_sketches(seeds[3], 20_000, [])  # its last evaluation had no success: none
+    assert collect_final_sketches(exports[3:]) == {}
+    seeds[3].with_name(sketches_name(seeds[3])).write_text('{"sketches": "grasp"}')
+    with pytest.raises(RunError, match=r"seed3\.sketches\.json is corrupt"):
+        exports[3].read_evaluation_sketches()
