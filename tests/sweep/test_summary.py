@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from hytl_sb3.analysis.summaries import format_compositionality
 from hytl_sb3.sweep import summary
 from hytl_sb3.sweep.grid import Trial
 
@@ -49,4 +50,4 @@ def test_compositionality_across_seeds_uses_each_seeds_first_successful_final_sk
     assert written["steps_to_success_50"] == "102" and written["steps_to_success_90"] == ""
     assert "| 102 (4/4) | – (0/4) | 0.667 (2 seeds) |" in (tmp_path / "summary.md").read_text()
     (single,) = summary.summarise_sweep(trials[:1], tmp_path, window=1)
-    assert math.isnan(single["compositionality"]) and summary.format_compositionality(single) == "– (1 seed)"
+    assert math.isnan(single["compositionality"]) and format_compositionality(single) == "– (1 seed)"
