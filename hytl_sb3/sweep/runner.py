@@ -225,18 +225,21 @@ def run_sweep(
     if to_run:
         specs = [trial_spec(trial, sweep_dir, fail_once) for trial in to_run]
         resources = {trial.name: (trial.cpus, trial.gpus) for trial in to_run}
-        previous_sigterm = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+        previous_sigterm = signal.getsignal(signal.SIGTERM)
         try:
             if settings.address:
                 ray.init(address=settings.address, include_dashboard=False)
             else:
                 ray.init(num_cpus=settings.num_cpus, include_dashboard=False)
+            # After ray.init, which installs its own SIGTERM handler (a stack dump, then exit):
+            # SIGTERM, like Ctrl-C, must stop the trials with a checkpoint.
+            signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
             try:
                 run_on_ray(ray, specs, settings, resources, statuses, errors)
             except KeyboardInterrupt:
                 interrupted = signal.SIGINT
         finally:
-            signal.signal(signal.SIGTERM, previous_sigterm)
+            signal.signal(signal.SIGTERM, previous_sigterm or signal.SIG_DFL)
             if ray.is_initialized():
                 ray.shutdown()
 

@@ -168,7 +168,8 @@ def story(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     grid, out = _write(tmp, TINY_GRID), tmp / "sweep"
     record: dict[str, Any] = {"out": out}
 
-    # 1. Ctrl-C (SIGINT to the whole process group) once some trial has written a checkpoint.
+    # 1. SIGTERM to the sweep's own process alone (what a scheduler or `kill` sends; Ctrl-C
+    # raises the same KeyboardInterrupt in it) once some trial has written a checkpoint.
     process = _sweep(grid, out)
     try:
         deadline = time.time() + 180
@@ -176,7 +177,7 @@ def story(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             assert process.poll() is None, process.communicate()[0]
             assert time.time() < deadline, "no checkpoint within 180 s"
             time.sleep(0.2)
-        os.killpg(process.pid, signal.SIGINT)
+        process.send_signal(signal.SIGTERM)
         record["interrupted_output"], _ = process.communicate(timeout=180)
     finally:
         if process.poll() is None:
