@@ -120,8 +120,7 @@ def collect_final_sketches(
     """Per ``(task, method)``, the :func:`final_sketch` of each run that has one."""
     sketches: dict[tuple[str, str], list[list[str]]] = collections.defaultdict(list)
     for run in runs:
-        evaluations = run.read_evaluations()
-        sketch = final_sketch(run, evaluations) if evaluations else None
+        sketch = final_sketch(run, run.read_evaluations())
         if sketch is not None:
             config = run.read_config()
             sketches[(config["env_id"], config["algo"])].append(sketch)
