@@ -87,8 +87,16 @@ def trial_spec(trial: Trial, sweep_dir: Path, fail_once: set[str]) -> dict[str, 
     }
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+class _StopOnSigterm:
+    """SIGTERM handler that stops the sweep the way Ctrl-C does, remembering that it was SIGTERM
+    (the sweep then exits with 128 + 15, as ``hytl-train`` does)."""
+
+    def __init__(self) -> None:
+        self.received = False
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        self.received = True
+        raise KeyboardInterrupt
 
 
 def describe_error(ray: Any, error: BaseException) -> str:
@@ -233,11 +241,12 @@ def run_sweep(
                 ray.init(num_cpus=settings.num_cpus, include_dashboard=False)
             # After ray.init, which installs its own SIGTERM handler (a stack dump, then exit):
             # SIGTERM, like Ctrl-C, must stop the trials with a checkpoint.
-            signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+            on_sigterm = _StopOnSigterm()
+            signal.signal(signal.SIGTERM, on_sigterm)
             try:
                 run_on_ray(ray, specs, settings, resources, statuses, errors)
             except KeyboardInterrupt:
-                interrupted = signal.SIGINT
+                interrupted = signal.SIGTERM if on_sigterm.received else signal.SIGINT
         finally:
             signal.signal(signal.SIGTERM, previous_sigterm or signal.SIG_DFL)
             if ray.is_initialized():

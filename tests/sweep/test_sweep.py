@@ -205,9 +205,9 @@ def story(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     return record
 
 
-def test_ctrl_c_stops_every_running_trial_with_a_checkpoint(story: dict[str, Any]) -> None:
+def test_sigterm_stops_every_running_trial_with_a_checkpoint(story: dict[str, Any]) -> None:
     out = story["out"]
-    assert story["interrupted_code"] == 128 + signal.SIGINT, story["interrupted_output"]
+    assert story["interrupted_code"] == 128 + signal.SIGTERM, story["interrupted_output"]
     assert "run the same command again to resume" in story["interrupted_output"]
     assert story["after_interrupt"], "no trial kept a checkpoint"
     for name, steps in story["after_interrupt"].items():
