@@ -2,6 +2,7 @@
 
     hytl-sweep scripts/reproduce_paper.toml --out sweeps/paper --budget-fraction 0.01
     hytl-sweep grid.toml --out /shared/sweeps/grid --address auto --max-concurrent 24 --retries 3
+    hytl-sweep grid.toml --out sweeps/grid --methods hytl,maple --seeds 1,2   # part of the grid now
 
 The grid file (methods × tasks × seeds, with hytl-train options and preset overrides) is
 described in :mod:`hytl_sb3.sweep.grid`. Each trial is one training run

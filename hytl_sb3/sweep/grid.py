@@ -245,6 +245,43 @@ def expand(config: SweepConfig, budget_fraction: float = 1.0, where: str = "swee
     return trials
 
 
+def _names(text: str, flag: str) -> list[str]:
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise RunError(f"{flag} names nothing: give a comma-separated list")
+    return names
+
+
+def select(
+    trials: list[Trial], methods: str | None = None, tasks: str | None = None, seeds: str | None = None
+) -> list[Trial]:
+    """The trials of the grid whose method, task and seed are in the comma-separated selections
+    (``None``: every one of the grid), for running part of a grid now and the rest later.
+
+    :raises RunError: for a selection the grid does not have, listing the grid's values.
+    """
+    chosen = trials
+    for flag, text, key in (
+        ("--methods", methods, lambda trial: trial.method),
+        ("--tasks", tasks, lambda trial: trial.task),
+        ("--seeds", seeds, lambda trial: str(trial.seed)),
+    ):
+        if text is None:
+            continue
+        grid = list(dict.fromkeys(key(trial) for trial in trials))
+        wanted = _names(text, flag)
+        if flag == "--seeds":
+            bad = [name for name in wanted if not re.fullmatch(r"-?\d+", name)]
+            if bad:
+                raise RunError(f"--seeds takes integers, got {', '.join(bad)}")
+            wanted = [str(int(name)) for name in wanted]
+        missing = [name for name in wanted if name not in grid]
+        if missing:
+            raise RunError(f"{flag}: {', '.join(missing)} not in the grid; it has {', '.join(grid)}")
+        chosen = [trial for trial in chosen if key(trial) in wanted]
+    return chosen
+
+
 def as_json(config: SweepConfig) -> dict[str, Any]:
     """The config as JSON-friendly values, for the sweep's manifest."""
     return dataclasses.asdict(config)

@@ -18,7 +18,7 @@ from typing import Any
 
 from hytl_sb3.runs import Interrupted, RunError
 from hytl_sb3.runs.folder import write_json_atomic
-from hytl_sb3.sweep.grid import Trial, as_json, expand, load_sweep_config
+from hytl_sb3.sweep.grid import Trial, as_json, expand, load_sweep_config, select
 from hytl_sb3.sweep.summary import summarise_sweep, summarise_trials, write_summary, write_trials
 from hytl_sb3.sweep.trial import FAIL_ONCE_VARIABLE, TrialFailed, run_trial, trial_log, trial_state
 
@@ -48,6 +48,22 @@ class SweepSettings:
             "help": "scale step budgets (and intervals, at most 10 per run) by F; 0.01: the 1%% pipeline check",
             "metavar": "F",
         },
+    )
+
+    methods: str | None = field(
+        default=None,
+        metadata={
+            "help": "run only these methods of the grid (comma-separated); the tables still cover all of it",
+            "metavar": "M,M",
+        },
+    )
+    tasks: str | None = field(
+        default=None,
+        metadata={"help": "run only these tasks of the grid (comma-separated)", "metavar": "TASK,TASK"},
+    )
+    seeds: str | None = field(
+        default=None,
+        metadata={"help": "run only these seeds of the grid (comma-separated)", "metavar": "S,S"},
     )
 
     def check(self) -> None:
@@ -203,6 +219,7 @@ def run_sweep(
     ray = import_ray()
     config = load_sweep_config(config_path)
     trials = expand(config, settings.budget_fraction, where=str(config_path))
+    chosen = {trial.name for trial in select(trials, settings.methods, settings.tasks, settings.seeds)}
     sweep_dir = Path(sweep_dir)
     sweep_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(
@@ -224,10 +241,18 @@ def run_sweep(
             == "finished"
         ):
             statuses[trial.name] = "skipped"
+        elif trial.name not in chosen:
+            statuses[trial.name] = "not selected"
         else:
             to_run.append(trial)
-    skipped = len(trials) - len(to_run)
-    print(f"hytl-sweep: {len(trials)} trials; {skipped} skipped (finished), {len(to_run)} to run", flush=True)
+    skipped = list(statuses.values()).count("skipped")
+    unselected = len(trials) - skipped - len(to_run)
+    print(
+        f"hytl-sweep: {len(trials)} trials; {skipped} skipped (finished), "
+        + (f"{unselected} not selected, " if unselected else "")
+        + f"{len(to_run)} to run",
+        flush=True,
+    )
 
     interrupted: int | None = None
     if to_run:

@@ -23,7 +23,7 @@ import pytest
 from hytl_sb3.cli import plot
 from hytl_sb3.runs import RunError
 from hytl_sb3.runs.checkpoints import newest_intact
-from hytl_sb3.sweep.grid import expand, load_sweep_config
+from hytl_sb3.sweep.grid import expand, load_sweep_config, select
 from hytl_sb3.sweep.trial import FAIL_ONCE_VARIABLE
 
 #: tests/cli's tiny options, as a sweep table: small networks and budgets (the plumbing, not learning).
@@ -124,6 +124,88 @@ def test_bad_sweep_files_fail_naming_the_problem(tmp_path: Path, text: str, frag
     with pytest.raises(RunError) as error:
         expand(load_sweep_config(_write(tmp_path, text)))
     assert fragment in str(error.value)
+
+
+def test_select_keeps_the_named_part_of_the_grid(tmp_path: Path) -> None:
+    trials = expand(load_sweep_config(_write(tmp_path, TINY_GRID)))
+    assert [trial.name for trial in select(trials)] == TRIALS
+    assert [trial.name for trial in select(trials, methods="hytl", seeds="1")] == ["HyTL-Lift-v0/hytl/seed_1"]
+    assert [trial.name for trial in select(trials, seeds=" 1, 0 ")] == TRIALS  # grid order
+    assert [trial.name for trial in select(trials, tasks="HyTL-Lift-v0", methods="maple")] == TRIALS[:2]
+
+
+@pytest.mark.parametrize(
+    ("selection", "fragment"),
+    [
+        ({"methods": "hytl,sac"}, "--methods: sac not in the grid; it has maple, hytl"),
+        ({"tasks": "HyTL-Stack-v0"}, "--tasks: HyTL-Stack-v0 not in the grid; it has HyTL-Lift-v0"),
+        ({"seeds": "1,5"}, "--seeds: 5 not in the grid; it has 0, 1"),
+        ({"seeds": "one"}, "--seeds takes integers, got one"),
+        ({"methods": " , "}, "--methods names nothing"),
+    ],
+)
+def test_a_selection_outside_the_grid_fails_listing_the_grid(
+    tmp_path: Path, selection: dict[str, str], fragment: str
+) -> None:
+    trials = expand(load_sweep_config(_write(tmp_path, TINY_GRID)))
+    with pytest.raises(RunError) as error:
+        select(trials, **selection)
+    assert fragment in str(error.value)
+
+
+class _FakeRay:
+    """Enough of Ray for ``run_sweep`` to start and stop it without a cluster."""
+
+    def __init__(self) -> None:
+        self.initialized = False
+
+    def init(self, **kwargs: Any) -> None:
+        self.initialized = True
+
+    def is_initialized(self) -> bool:
+        return self.initialized
+
+    def shutdown(self) -> None:
+        self.initialized = False
+
+
+def test_sweep_runs_only_the_selected_trials_and_tables_the_whole_grid(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hytl_sb3.cli import sweep
+    from hytl_sb3.sweep import runner
+
+    submitted: list[str] = []
+
+    def fake_run_on_ray(ray, specs, settings, resources, statuses, errors) -> None:
+        for spec in specs:
+            submitted.append(spec["name"])
+            statuses[spec["name"]] = "finished"
+
+    monkeypatch.setattr(runner, "import_ray", _FakeRay)
+    monkeypatch.setattr(runner, "run_on_ray", fake_run_on_ray)
+    out = tmp_path / "sweep"
+    sweep.main([str(_write(tmp_path, TINY_GRID)), "--out", str(out), "--methods", "hytl", "--seeds", "1"])
+    assert submitted == ["HyTL-Lift-v0/hytl/seed_1"]
+    assert "4 trials; 0 skipped (finished), 3 not selected, 1 to run" in capsys.readouterr().out
+    with (out / "trials.csv").open() as handle:
+        statuses = {row["trial"]: row["status"] for row in csv.DictReader(handle)}
+    assert statuses == {
+        name: "finished" if name.endswith("hytl/seed_1") else "not selected" for name in TRIALS
+    }
+
+
+def test_a_bad_selection_is_a_usage_error_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hytl_sb3.cli import sweep
+
+    out = tmp_path / "sweep"
+    with pytest.raises(SystemExit) as exit_info:
+        sweep.main([str(_write(tmp_path, TINY_GRID)), "--out", str(out), "--methods", "dqn"])
+    assert exit_info.value.code == 2
+    assert "--methods: dqn not in the grid; it has maple, hytl" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_without_ray_it_says_how_to_install_it(
