@@ -24,6 +24,8 @@ import pytest
 
 from hytl_sb3.runs.checkpoints import newest_intact
 
+pytestmark = pytest.mark.ray  # a real Ray: see pyproject.toml's markers
+
 GRID = """
 methods = ["maple"]
 tasks = ["HyTL-Lift-v0"]

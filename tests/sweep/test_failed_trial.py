@@ -16,6 +16,8 @@ import pytest
 
 from hytl_sb3.runs.checkpoints import newest_intact
 
+pytestmark = pytest.mark.ray  # a real Ray: see pyproject.toml's markers
+
 GRID = """
 methods = ["maple", "sac"]
 tasks = ["HyTL-Lift-v0"]

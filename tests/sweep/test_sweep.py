@@ -1,6 +1,6 @@
 """hytl-sweep: grid validation, and a 2 methods × 1 task × 2 seeds grid with tiny budgets on local Ray.
 
-The Ray tests are one story on one sweep folder (Ray start-up and the runs are the cost):
+The Ray tests (marked ``ray``, out of the default suite) are one story on one sweep folder (Ray start-up and the runs are the cost):
 Ctrl-C mid-sweep, then the same command resumes it with one trial crashing once, then the
 same command again does no work.
 """
@@ -287,6 +287,7 @@ def story(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     return record
 
 
+@pytest.mark.ray
 def test_sigterm_stops_every_running_trial_with_a_checkpoint(story: dict[str, Any]) -> None:
     out = story["out"]
     assert story["interrupted_code"] == 128 + signal.SIGTERM, story["interrupted_output"]
@@ -298,6 +299,7 @@ def test_sigterm_stops_every_running_trial_with_a_checkpoint(story: dict[str, An
             assert "SIGTERM received, checkpointing" in log
 
 
+@pytest.mark.ray
 def test_same_command_resumes_and_finishes_the_grid(story: dict[str, Any]) -> None:
     out = story["out"]
     assert story["resumed_code"] == 0, story["resumed_output"]
@@ -322,6 +324,7 @@ def test_same_command_resumes_and_finishes_the_grid(story: dict[str, Any]) -> No
     assert json.loads((out / "sweep.json").read_text())["grid"]["methods"] == ["maple", "hytl"]
 
 
+@pytest.mark.ray
 def test_injected_crash_is_retried_from_its_checkpoint(story: dict[str, Any]) -> None:
     out, crashed = story["out"], story["crashed"]
     log = (out / "logs" / f"{crashed.replace('/', '__')}.log").read_text()
@@ -333,6 +336,7 @@ def test_injected_crash_is_retried_from_its_checkpoint(story: dict[str, Any]) ->
     assert (out / crashed / "final_model.zip").is_file()
 
 
+@pytest.mark.ray
 def test_finished_sweep_does_no_work(story: dict[str, Any]) -> None:
     assert story["rerun_code"] == 0, story["rerun_output"]
     assert "4 skipped (finished), 0 to run" in story["rerun_output"]
@@ -340,6 +344,7 @@ def test_finished_sweep_does_no_work(story: dict[str, Any]) -> None:
     assert story["rerun_seconds"] < 30
 
 
+@pytest.mark.ray
 def test_hytl_plot_draws_the_sweep(story: dict[str, Any], tmp_path: Path) -> None:
     entries = sorted(glob.glob(str(story["out"] / "*")))  # hytl-plot SWEEP_DIR/*
     rows = plot.run([*entries, "--out", str(tmp_path / "figure.png")])
