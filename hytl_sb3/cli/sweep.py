@@ -8,7 +8,8 @@ The grid file (methods × tasks × seeds, with hytl-train options and preset ove
 described in :mod:`hytl_sb3.sweep.grid`. Each trial is one training run
 (:func:`hytl_sb3.runs.train_run`) in its own subprocess (with its own env processes), submitted as a Ray task that requests the trial's CPUs
 (its ``n_envs`` unless ``cpus_per_trial`` says otherwise) and ``gpus_per_trial`` GPUs. Without
-``--address`` a local Ray instance sized to this machine is started; with one, the sweep joins
+``--address`` a new local Ray instance sized to this machine is started (even where ``RAY_ADDRESS``
+is set or ``ray start`` left a cluster running); with one, the sweep joins
 that cluster (every node needs this package installed and ``SWEEP_DIR`` on a shared file system).
 
 Run folders: ``SWEEP_DIR/TASK/METHOD/seed_S`` (standard hytl-train run folders; the figure is

@@ -32,7 +32,8 @@ class SweepSettings:
     address: str | None = field(
         default=None,
         metadata={
-            "help": "Ray cluster to join (auto, HOST:PORT or ray://HOST:10001); default: a local Ray instance"
+            "help": "Ray cluster to join (auto, HOST:PORT or ray://HOST:10001); default: a new local Ray instance, "
+            "even where RAY_ADDRESS is set or `ray start` left a cluster running"
         },
     )
     num_cpus: int | None = field(
@@ -263,7 +264,9 @@ def run_sweep(
             if settings.address:
                 ray.init(address=settings.address, include_dashboard=False)
             else:
-                ray.init(num_cpus=settings.num_cpus, include_dashboard=False)
+                # "local": a new instance even where `ray start` left a cluster running or
+                # RAY_ADDRESS is set (Ray's default, address=None, would join that cluster).
+                ray.init(address="local", num_cpus=settings.num_cpus, include_dashboard=False)
             # After ray.init, which installs its own SIGTERM handler (a stack dump, then exit):
             # SIGTERM, like Ctrl-C, must stop the trials with a checkpoint.
             on_sigterm = _StopOnSigterm()

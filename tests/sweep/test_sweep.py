@@ -158,9 +158,10 @@ class _FakeRay:
 
     def __init__(self) -> None:
         self.initialized = False
+        self.init_kwargs: dict[str, Any] = {}
 
     def init(self, **kwargs: Any) -> None:
-        self.initialized = True
+        self.initialized, self.init_kwargs = True, kwargs
 
     def is_initialized(self) -> bool:
         return self.initialized
@@ -193,6 +194,32 @@ def test_sweep_runs_only_the_selected_trials_and_tables_the_whole_grid(
     assert statuses == {
         name: "finished" if name.endswith("hytl/seed_1") else "not selected" for name in TRIALS
     }
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (
+            [],
+            {"address": "local", "num_cpus": 3},
+        ),  # not Ray's default (None): that joins `ray start`'s cluster
+        (["--address", "auto"], {"address": "auto"}),
+    ],
+)
+def test_without_address_the_sweep_starts_its_own_ray_even_beside_a_cluster(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, argv: list[str], expected: dict[str, Any]
+) -> None:
+    from hytl_sb3.cli import sweep
+    from hytl_sb3.sweep import runner
+
+    fake = _FakeRay()
+    monkeypatch.setattr(runner, "import_ray", lambda: fake)
+    monkeypatch.setattr(runner, "run_on_ray", lambda ray, specs, settings, *rest: None)
+    monkeypatch.setenv("RAY_ADDRESS", "192.0.2.1:6379")  # a cluster Ray would join by default
+    grid = _write(tmp_path, TINY_GRID)
+    num_cpus = [] if argv else ["--num-cpus", "3"]
+    sweep.main([str(grid), "--out", str(tmp_path / "sweep"), *num_cpus, *argv])
+    assert fake.init_kwargs == {**expected, "include_dashboard": False}  # a joined cluster is not sized
 
 
 def test_a_bad_selection_is_a_usage_error_before_anything_is_written(
