@@ -1,7 +1,7 @@
 """hytl-sweep: grid validation, and a 2 methods × 1 task × 2 seeds grid with tiny budgets on local Ray.
 
-The Ray tests (marked ``ray``, out of the default suite) are one story on one sweep folder (Ray start-up and the runs are the cost):
-Ctrl-C mid-sweep, then the same command resumes it with one trial crashing once, then the
+The Ray tests (marked ``ray``, out of the default suite) are one story on one sweep folder
+(Ray start-up and the runs are the cost): Ctrl-C mid-sweep, then the same command resumes it with one trial crashing once, then the
 same command again does no work.
 """
 
@@ -199,10 +199,8 @@ def test_sweep_runs_only_the_selected_trials_and_tables_the_whole_grid(
 @pytest.mark.parametrize(
     ("argv", "expected"),
     [
-        (
-            [],
-            {"address": "local", "num_cpus": 3},
-        ),  # not Ray's default (None): that joins `ray start`'s cluster
+        # "local", not Ray's default (None): that joins the cluster `ray start` left or RAY_ADDRESS names
+        ([], {"address": "local", "num_cpus": 3}),
         (["--address", "auto"], {"address": "auto"}),
     ],
 )
