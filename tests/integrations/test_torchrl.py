@@ -3,23 +3,19 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
+from types import ModuleType
 
 import pytest
+from file_modules import load_file
 
 pytestmark = pytest.mark.integrations
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
-def load(name: str):
-    spec = importlib.util.spec_from_file_location(f"examples_{name}", EXAMPLES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+def load(name: str) -> ModuleType:
+    return load_file(EXAMPLES / f"{name}.py", f"examples_{name}")
 
 
 def test_gym_env_on_a_flat_id_passes_check_env_specs_and_reads_typed_info() -> None:

@@ -3,7 +3,6 @@ figures are plausible (positive, finite, ratios that agree with the rates they d
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import subprocess
 import sys
@@ -11,6 +10,7 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
+from file_modules import load_file
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
 NUMBER = r"([0-9]+(?:\.[0-9]+)?)"
@@ -31,12 +31,7 @@ def figures(pattern: str, text: str) -> list[float]:
 
 
 def load_script(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(f"scripts_{name}", SCRIPTS / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_file(SCRIPTS / f"{name}.py", f"scripts_{name}")
 
 
 def test_bench_ltl_times_the_progression_it_checks() -> None:

@@ -3,14 +3,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 import pytest
 import torch
+from file_modules import load_file
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 #: Every example and the test module that runs it.
@@ -23,12 +22,7 @@ TESTED_IN = {
 
 
 def load(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(f"examples_{name}", EXAMPLES / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_file(EXAMPLES / f"{name}.py", f"examples_{name}")
 
 
 @pytest.fixture

@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import matplotlib.image
 import pytest
+from file_modules import load_file
 
 SCRIPT = Path(__file__).parents[2] / "scripts" / "plot_train_logs.py"
 
 
 @pytest.fixture(scope="module")
 def plot_train_logs():
-    spec = importlib.util.spec_from_file_location("plot_train_logs", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_file(SCRIPT, "plot_train_logs")
 
 
 def _session(run: Path, index: int, rows: list[tuple[int, float | str]]) -> None:

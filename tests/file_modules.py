@@ -1,0 +1,24 @@
+"""Import a script or an example that is a file, not a module of the installed packages.
+
+``tests/`` is on ``sys.path`` because its ``conftest.py`` is (pytest's default import mode), so a
+test module imports this as ``from file_modules import load_file``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+
+def load_file(path: Path, name: str) -> ModuleType:
+    """Execute ``path`` as a module called ``name`` (registered in ``sys.modules``, so that
+    dataclasses and pickling inside it find their module) and return it."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot import {path} as a module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
