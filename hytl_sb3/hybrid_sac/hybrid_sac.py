@@ -159,6 +159,10 @@ class HybridSAC(SAC):
         HyTL envs' layout, :data:`hytl_envs.env.EEF_POS`
     :param waypoint_shaping_weight: weight of HyTL's released-code shaping ``ctrl_r`` added to the
         stored reward (1 within ``way_dist``, else the decrease in distance); 0 = off (paper)
+    :param waypoint_bonus_once: pay the shaping's 1 once per waypoint, on arrival, and nothing
+        after the last one is reached; ``False`` (released code): on every call within
+        ``way_dist``, so a policy that stays at the last waypoint collects it on every call
+        (docs/learning/stack.md)
     :param planner_baseline_window: finished episodes averaged for the REINFORCE baseline
     :param low_level_steps_per_gradient_step: MAPLE's update ratio, in low-level steps (its
         1000 gradient steps per 3000-step epoch: 3). After each rollout, as many gradient steps
@@ -233,6 +237,7 @@ class HybridSAC(SAC):
         eef_key: str = "state",
         eef_slice: tuple[int, int] | None = None,
         waypoint_shaping_weight: float = 0.0,
+        waypoint_bonus_once: bool = False,
         planner_baseline_window: int = 100,
         low_level_steps_per_gradient_step: float | None = None,
         ent_coef_learning_rate: float | None = None,
@@ -296,6 +301,7 @@ class HybridSAC(SAC):
         self.eef_key = eef_key
         self.eef_slice = (EEF_POS.start, EEF_POS.stop) if eef_slice is None else tuple(eef_slice)
         self.waypoint_shaping_weight = waypoint_shaping_weight
+        self.waypoint_bonus_once = waypoint_bonus_once
         self.planner_baseline_window = planner_baseline_window
         if low_level_steps_per_gradient_step is not None and not low_level_steps_per_gradient_step > 0:
             raise ValueError(
@@ -411,6 +417,7 @@ class HybridSAC(SAC):
                 self.waypoint_shaping_weight,
                 self.planner_baseline_window,
                 self._stats_window_size,
+                bonus_once=self.waypoint_bonus_once,
             )
 
     def _create_aliases(self) -> None:

@@ -73,6 +73,7 @@ def scripted_transitions(
             model.waypoint_shaping_weight,
             model.planner_baseline_window,
             1,
+            bonus_once=model.waypoint_bonus_once,
         )
         start = _vectorised(observation)
         rollout.start(start, plan(start))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 import textwrap
@@ -302,6 +303,39 @@ def test_waypoint_guidance_moves_on_within_way_dist() -> None:
     guidance.advance(np.array([[0.0, 0.0, 0.9]], np.float32))
     assert guidance.index[0] == 2  # the last waypoint stays current
     np.testing.assert_array_equal(guidance.current(), plans[:, 2])
+
+
+def _guidance_rewards(bonus_once: bool, path: list[float]) -> list[float]:
+    """The guidance term of one env whose end effector moves along ``path`` (heights, m) under the
+    plan 0.3 → 0.6, weight 10, way_dist 0.1 m; the episode ends at the path's last point."""
+    from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout
+
+    plan = np.array([[[0.0, 0.0, 0.3], [0.0, 0.0, 0.6]]], dtype=np.float32)
+    rollout = WaypointRollout(1, ["state"], "state", (0, 3), 0.1, 10.0, 100, 10, bonus_once=bonus_once)
+
+    def observation(height: float) -> dict[str, np.ndarray]:
+        return {"state": np.array([[0.0, 0.0, height]], dtype=np.float32)}
+
+    rollout.start(observation(path[0]), plan)
+    rewards = []
+    for index, (before, after) in enumerate(itertools.pairwise(path)):
+        done = np.array([index == len(path) - 2])
+        _, _, stored = rollout.transition(
+            observation(before), observation(after), observation(path[0]), np.zeros(1), done, lambda o: plan
+        )
+        rewards.append(round(float(stored[0]), 4))
+    return rewards
+
+
+def test_waypoint_bonus_once_pays_each_arrival_once_and_nothing_for_staying_at_the_last() -> None:
+    # up to w_1 (arrival), towards w_2 (+1 m·10 per m closer), w_2 (arrival), then three calls there
+    path = [0.0, 0.25, 0.4, 0.55, 0.58, 0.6, 0.59]
+    released = _guidance_rewards(False, path)
+    once = _guidance_rewards(True, path)
+    assert released == [10.0, 1.5, 10.0, 10.0, 10.0, 10.0]  # every call at the last waypoint pays
+    assert once == [10.0, 1.5, 10.0, 0.0, 0.0, 0.0]
+    # a waypoint the episode starts at is passed without a bonus
+    assert _guidance_rewards(True, [0.3, 0.45, 0.6, 0.6]) == [1.5, 10.0, 0.0]
 
 
 def test_predict_carries_waypoint_plans_as_state(make_env) -> None:
