@@ -109,6 +109,8 @@ class WaypointGuidance:
         self.plans = np.array(plans, dtype=np.float32)
         self.index = np.zeros(len(self.plans), dtype=np.int64)
         self.way_dist = way_dist
+        #: Per env, whether the end effector has come within ``way_dist`` of the last waypoint.
+        self.completed = np.zeros(len(self.plans), dtype=bool)
 
     def current(self) -> np.ndarray:
         """``(n_envs, 3)`` current waypoint of every env."""
@@ -124,8 +126,12 @@ class WaypointGuidance:
                 < self.way_dist
             ):
                 self.index[env_index] += 1
+            if self.index[env_index] == last and not self.completed[env_index]:
+                distance = np.linalg.norm(eef[env_index] - self.plans[env_index, last])
+                self.completed[env_index] = distance < self.way_dist
 
     def restart(self, env_index: int, plan: np.ndarray) -> None:
         """Give env ``env_index`` a new sequence, starting at its first waypoint."""
         self.plans[env_index] = plan
         self.index[env_index] = 0
+        self.completed[env_index] = False

@@ -94,8 +94,6 @@ class WaypointRollout:
         self.way_dist = way_dist
         self.shaping_weight = shaping_weight
         self.bonus_once = bonus_once
-        #: Per env, whether its last waypoint has been reached (``bonus_once``: no more guidance).
-        self.plan_completed = np.zeros(n_envs, dtype=bool)
         self.guidance: WaypointGuidance | None = None
         #: The running episode of every env, and the finished ones not yet trained on.
         self.episodes: list[PlannedEpisode] = []
@@ -132,7 +130,6 @@ class WaypointRollout:
         """Give every training env its plan for the episode its ``observation`` starts."""
         self.guidance = WaypointGuidance(plans, self.way_dist)
         self.guidance.advance(self.eef(observation))
-        self.plan_completed = self._at_last_waypoint(self.eef(observation))
         self.episodes = [
             self.episode(observation, env_index, plans[env_index]) for env_index in range(len(plans))
         ]
@@ -172,7 +169,7 @@ class WaypointRollout:
             if self.bonus_once:
                 # Within way_dist of a waypoint other than the last always moves guidance on, so
                 # the 1 is paid on arrival only; at the last waypoint, on its first arrival.
-                ctrl_r = np.where(self.plan_completed, 0.0, ctrl_r)
+                ctrl_r = np.where(guidance.completed, 0.0, ctrl_r)
             r_way = (self.shaping_weight * ctrl_r).astype(np.float32)
         stored_reward = np.array(reward, dtype=np.float32) + r_way
         self._episode_r_way = self._episode_r_way + r_way
@@ -180,7 +177,6 @@ class WaypointRollout:
             self._r_way_buffer.append(float(self._episode_r_way[env_index]))
             self._episode_r_way[env_index] = 0.0
         guidance.advance(eef_after)  # waypoint of next_observation (also of terminal observations)
-        self.plan_completed |= self._at_last_waypoint(eef_after)
         next_waypoint = guidance.current()
         for env_index, episode in enumerate(self.episodes):
             episode.episode_return += float(stored_reward[env_index])  # R̃: the reward the learner sees
@@ -192,19 +188,8 @@ class WaypointRollout:
                 guidance.restart(env_index, new_plans[env_index])
                 self.episodes[env_index] = self.episode(new_observation, env_index, new_plans[env_index])
             guidance.advance(self.eef(new_observation))
-            restarted = self._at_last_waypoint(self.eef(new_observation))
-            self.plan_completed[dones] = restarted[dones]
             self.last_waypoints = guidance.plans.copy()
         return waypoint, next_waypoint, stored_reward
-
-    def _at_last_waypoint(self, eef: np.ndarray) -> np.ndarray:
-        """Per env, whether ``eef`` is within ``way_dist`` of its plan's last waypoint, and that
-        waypoint is the current one."""
-        assert self.guidance is not None
-        guidance = self.guidance
-        last = guidance.plans.shape[1] - 1
-        near = np.linalg.norm(eef - guidance.current(), axis=1) < self.way_dist
-        return (guidance.index == last) & near
 
     @property
     def return_baseline(self) -> float:

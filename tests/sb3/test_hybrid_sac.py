@@ -300,7 +300,9 @@ def test_waypoint_guidance_moves_on_within_way_dist() -> None:
     guidance.advance(np.array([[0.0, 0.0, 0.12]], np.float32))
     assert guidance.index[0] == 1
     guidance.advance(np.array([[0.0, 0.0, 0.52]], np.float32))
+    assert not guidance.completed[0]  # the last waypoint is current, not yet reached
     guidance.advance(np.array([[0.0, 0.0, 0.9]], np.float32))
+    assert guidance.completed[0]
     assert guidance.index[0] == 2  # the last waypoint stays current
     np.testing.assert_array_equal(guidance.current(), plans[:, 2])
 
