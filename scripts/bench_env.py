@@ -200,10 +200,12 @@ def bench(env_id: str, steps: int, resets: int, seed: int) -> dict[str, float]:
         done, seconds = hytl.run()
         totals["hytl_steps"] += done
         totals["hytl_s"] += seconds
-        done, seconds = raw.run(min(done, 150) or 1)
+        # as many stock steps as HyTL took (one stock episode at most), never past the budget
+        matched = max(1, min(done, 150, steps - int(totals["stock_steps"])))
+        done, seconds = raw.run(matched)
         totals["raw_steps"] += done
         totals["raw_s"] += seconds
-        done, seconds = stock.run(min(done, 150) or 1)
+        done, seconds = stock.run(matched)
         totals["stock_steps"] += done
         totals["stock_s"] += seconds
     return {

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -29,6 +29,7 @@ LIFT_SHORT = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--steps", "40", "--ev
 def _train(tmp: Path, algo: str, seed: int, tiny: list[str], steps: int = 200) -> Path:
     out = tmp / f"{algo}-{seed}"
     arguments = ["--env", "HyTL-Lift-v0", "--algo", algo, "--steps", str(steps), "--seed", str(seed)]
+    arguments += ["--env-kwarg", "horizon=60"]  # evaluation episodes of 60 low-level steps, not 150
     train([*arguments, "--out", str(out), "--eval-every", "100", "--checkpoint-every", "100", *tiny])
     return out
 
@@ -273,13 +274,17 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
         )
 
 
-def test_console_scripts_are_installed() -> None:
+def test_console_scripts_are_installed(capsys: pytest.CaptureFixture[str]) -> None:
+    # Every script is on PATH and its entry point prints its usage; one of them is also run as a
+    # process (each start imports torch and robosuite: seconds, so not all four).
+    scripts = {entry.name: entry for entry in importlib.metadata.entry_points(group="console_scripts")}
     for name in ("hytl-train", "hytl-eval", "hytl-explain", "hytl-plot"):
-        result = subprocess.run(
-            [name, "--help"], capture_output=True, text=True, env={**os.environ}, check=False
-        )
-        assert result.returncode == 0, result.stderr
-        assert "usage" in result.stdout
+        assert shutil.which(name), f"{name} is not on PATH"
+        with pytest.raises(SystemExit) as exit_info:
+            scripts[name].load()(["--help"])
+        assert exit_info.value.code == 0 and f"usage: {name}" in capsys.readouterr().out
+    result = subprocess.run(["hytl-eval", "--help"], capture_output=True, text=True, check=False)
+    assert result.returncode == 0 and "usage: hytl-eval" in result.stdout, result.stderr
 
 
 def test_eval_renders_a_captioned_gif_at_the_control_rate(tmp_path: Path, tiny: list[str]) -> None:
@@ -355,6 +360,7 @@ def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path, tiny: 
     # and HybridSAC.load must ask the real envs only for what they have.
     out = tmp_path / "stack"
     arguments = ["--env", "HyTL-Stack-v0", "--algo", "hytl", "--n-envs", "2", "--vec-env", "subproc"]
+    arguments += ["--env-kwarg", "horizon=60"]  # short episodes: several end, evaluations are quick
     train([*arguments, "--steps", "300", "--out", str(out), "--eval-every", "300", *tiny])
     assert newest_intact(out)[1]["counters"]["low_level_steps"] >= 300
     train(["--resume", str(out), "--steps", "600", "--no-progress"])

@@ -19,7 +19,8 @@ def test_a_training_log_reports_each_evaluation_without_robosuite_noise(
 ) -> None:
     out = tmp_path / "run"
     command = [sys.executable, "-m", "hytl_sb3.cli.train", "--env", "HyTL-Lift-v0", "--algo", "maple"]
-    command += ["--steps", "300", "--eval-every", "150", "--out", str(out), *tiny[:-1]]  # with progress
+    command += ["--steps", "300", "--eval-every", "150", "--env-kwarg", "horizon=60"]  # short evaluations
+    command += ["--out", str(out), *tiny[:-1]]  # with progress
     result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=True)
     evaluations = [line for line in result.stdout.splitlines() if line.startswith("Eval low_level_steps=")]
     assert len(evaluations) == 2 and "success_rate=" in evaluations[0] and "mean_return=" in evaluations[0]

@@ -86,7 +86,7 @@ def test_resuming_a_finished_run_says_it_is_complete_and_how_to_extend_it(
 
 def test_by_default_a_milestone_is_kept_at_every_tenth_of_the_budget(tmp_path: Path, tiny: list[str]) -> None:
     out = tmp_path / "defaults"
-    train([*LIFT, "--steps", "300", "--out", str(out), *tiny])
+    train([*LIFT, "--steps", "300", "--eval-every", "300", "--out", str(out), *tiny])  # default checkpoints
     steps = [checkpoint.low_level_steps for checkpoint in RunFolder(out).checkpoints()]
     assert len(steps) == 10 and all(30 * k <= step < 30 * k + 30 for k, step in enumerate(steps, 1))
     # hytl-explain --early-checkpoint 150 on this run: the checkpoint written once it reached 150
