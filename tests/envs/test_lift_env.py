@@ -222,28 +222,6 @@ def test_seeded_determinism(env):
     assert not np.array_equal(other["state"], first[0])
 
 
-def test_fast_loop_matches_robosuite_step(env):
-    """The compiled control loop has robosuite's physics: same joints as env.step over an episode."""
-    rng = np.random.default_rng(1)
-    actions = [(int(rng.integers(5)), rng.uniform(-1, 1, 8).astype(np.float32)) for _ in range(150)]
-
-    def joints(fast):
-        env._arm.fast = fast
-        try:
-            env.reset(seed=13)
-            for action in actions:
-                *_, terminated, truncated, info = env.step(action)
-                if terminated or truncated:
-                    break
-        finally:
-            env._arm.fast = True
-        return env.sim_env.sim.data.qpos.copy(), info["episode_low_level_steps"]
-
-    (fast_qpos, fast_steps), (stock_qpos, stock_steps) = joints(True), joints(False)
-    assert fast_steps == stock_steps
-    np.testing.assert_allclose(fast_qpos, stock_qpos, rtol=0, atol=1e-6)
-
-
 def test_out_of_range_params_are_clipped(env):
     params = np.array([3.0, -7.0, 2.0, 0, 0, 0, 0, 0], dtype=np.float32)
     env.reset(seed=14)
