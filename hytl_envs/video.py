@@ -231,6 +231,17 @@ class VideoRecorder:
             self.env.low_level_observer = None
         self._attached = False
 
+    def keep_episodes(self, count: int) -> None:
+        """Keep the frames of the first ``count`` recorded episodes only.
+
+        A vector env resets an episode as soon as it ends, so after the last episode it has
+        already started the next one: ``keep_episodes(n)`` after ``n`` episodes drops that
+        reset's frame (and anything recorded after it).
+        """
+        if count < 0:
+            raise ValueError(f"count must be 0 or more, got {count}")
+        self._records = [record for record in self._records if record.episode <= count]
+
     def __enter__(self) -> VideoRecorder:
         return self
 

@@ -115,6 +115,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
             result = evaluate(model, env, args.episodes, seed=seed, on_episode=lambda _: bar.update())
         if recorder is not None:
             recorder.detach()
+            recorder.keep_episodes(args.episodes)  # not the reset the vector env made after the last
     finally:
         env.close()
 

@@ -310,7 +310,8 @@ def test_eval_renders_a_captioned_gif_at_the_control_rate(tmp_path: Path, tiny: 
         steps = json.loads((tmp_path / "eval" / "eval.json").read_text())["episodes_detail"][0][
             "low_level_steps"
         ]
-        assert image.n_frames >= steps + 1  # a frame per low-level step, and the reset's
+        # a frame per low-level step and the reset's; not the vector env's reset after the episode
+        assert image.n_frames == steps + 1
         assert image.info["duration"] == 100  # 10 fps
     with pytest.raises(UsageError, match=r"ffmpeg|gif"):
         evaluate.run(

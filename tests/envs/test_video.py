@@ -122,6 +122,10 @@ def test_the_caption_numbers_the_episodes_and_gives_each_its_outcome(env, tmp_pa
     path = recorder.save(tmp_path / "two.gif")
     with Image.open(path) as gif:
         assert gif.n_frames == len(recorder.frames)
+    recorder.keep_episodes(1)  # e.g. a vector env's reset after the last episode asked for
+    assert recorder.episodes == {1: success_at} and len(recorder.frames) == success_at + 1
+    with pytest.raises(ValueError, match="count must be 0 or more"):
+        recorder.keep_episodes(-1)
 
 
 def test_mp4_frames_are_piped_to_ffmpeg(env, tmp_path, monkeypatch):
