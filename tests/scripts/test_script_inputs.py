@@ -92,6 +92,7 @@ PAPER_METHODS = {"sac", "maple", "maple-way", "maple-ltl2action", "traps-tf-ltl"
 SWEEP_FILES = {
     "scripts/lift_comparison.toml": (PAPER_METHODS, (0, 1, 2), {"HyTL-Lift-v0": 100_000}, "cpu"),
     "scripts/stack.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
+    "scripts/stack_bonus_once.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/reproduce_paper.toml": (
         PAPER_METHODS,
         tuple(range(6)),
@@ -117,6 +118,21 @@ def test_sweep_files_expand_to_their_grids(name: str) -> None:
     assert sorted({trial.seed for trial in trials}) == list(seeds)
     assert {trial.task: trial.options["steps"] for trial in trials} == steps
     assert {trial.options.get("profile") for trial in trials} == {profile}
+
+
+def test_the_bonus_once_screen_differs_from_the_stack_sweep_by_that_option_only() -> None:
+    from hytl_sb3.sweep.grid import expand, load_sweep_config
+
+    screen = {
+        trial.seed: trial.options
+        for trial in expand(load_sweep_config(ROOT / "scripts/stack_bonus_once.toml"))
+    }
+    sweep = {
+        trial.seed: trial.options
+        for trial in expand(load_sweep_config(ROOT / "scripts/stack.toml"))
+        if trial.method == "hytl"
+    }
+    assert screen == {seed: {**options, "waypoint_bonus_once": True} for seed, options in sweep.items()}
 
 
 def test_every_sweep_file_in_scripts_is_checked() -> None:
