@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import deque
+from collections import Counter, deque
 from typing import Any, TextIO
 
 import numpy as np
@@ -32,14 +32,25 @@ class LowLevelStepCounter(BaseCallback):
     those of the step in progress (``on_step`` comes before SB3 stores it; HybridSAC also stores
     the step at which this callback stops training, so a checkpoint holds every step counted).
 
+    It also logs ``rollout/calls_<primitive>``: the share of the last :attr:`PRIMITIVE_WINDOW`
+    training calls that chose each primitive seen so far (``info["primitive"]``), so that a
+    policy collapsing onto one or two primitives shows in the training logs.
+
     :param budget: low-level steps to train for (``None``: no limit)
     :param counters: counters restored from a checkpoint
     """
+
+    #: Training calls over which ``rollout/calls_<primitive>`` is taken.
+    PRIMITIVE_WINDOW = 1000
 
     def __init__(self, budget: int | None = None, counters: dict[str, Any] | None = None) -> None:
         super().__init__()
         self.budget = budget
         counters = counters or {}
+        self.recent_primitives: deque[str] = deque(
+            counters.get("recent_primitives", []), maxlen=self.PRIMITIVE_WINDOW
+        )
+        self._primitive_names = dict.fromkeys(self.recent_primitives)  # in order of first use
         self.low_level_steps = int(counters.get("low_level_steps", 0))
         self.primitive_calls = int(counters.get("primitive_calls", 0))
         self.episodes = int(counters.get("episodes", 0))
@@ -57,7 +68,14 @@ class LowLevelStepCounter(BaseCallback):
             "episodes": self.episodes,
             "recent_successes": list(self.recent_successes),
             "recent_lengths": list(self.recent_lengths),
+            "recent_primitives": list(self.recent_primitives),
         }
+
+    def primitive_shares(self) -> dict[str, float]:
+        """Each primitive seen so far and its share of the recent training calls."""
+        counts = Counter(self.recent_primitives)
+        total = max(len(self.recent_primitives), 1)
+        return {name: counts[name] / total for name in self._primitive_names}
 
     @property
     def success_rate(self) -> float:
@@ -77,6 +95,9 @@ class LowLevelStepCounter(BaseCallback):
         in_progress = sum(step_count(info, "low_level_steps") for info in infos)
         self.low_level_steps = self.model.num_low_level_steps + in_progress
         for info, done in zip(infos, dones, strict=False):
+            if "primitive" in info:
+                self.recent_primitives.append(str(info["primitive"]))
+                self._primitive_names.setdefault(str(info["primitive"]))
             if done:
                 self.episodes += 1
                 self.recent_successes.append(bool(info.get("is_success", False)))
@@ -88,6 +109,8 @@ class LowLevelStepCounter(BaseCallback):
         self.logger.record("time/low_level_steps_per_s", self.speed)
         if self._mean_length is not None:
             self.logger.record("rollout/ep_low_level_steps_mean", self._mean_length)
+        for name, share in self.primitive_shares().items():
+            self.logger.record(f"rollout/calls_{name}", share)
         return self.budget is None or self.low_level_steps < self.budget
 
 

@@ -65,6 +65,7 @@ def test_train_writes_the_run_folder(runs: dict[tuple[str, int], Path]) -> None:
         "rollout/success_rate",
         "rollout/ep_rew_mean",
         "rollout/ep_low_level_steps_mean",
+        "rollout/calls_atomic",
         "time/low_level_steps",
         "time/primitive_calls",
         "train/critic_loss",

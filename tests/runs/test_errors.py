@@ -69,6 +69,22 @@ def test_the_counter_adds_the_step_in_progress_to_the_models_count_and_stops_at_
     assert (counter.low_level_steps, counter.episodes, list(counter.recent_lengths)) == (100, 1, [30])
 
 
+def test_the_counter_logs_each_primitives_share_of_the_recent_calls_and_keeps_them_in_its_state() -> None:
+    counter = LowLevelStepCounter(counters={"recent_primitives": ["grasp"] * 999})
+    counter.model = SimpleNamespace(num_low_level_steps=0, logger=configure(None, []))
+    for primitive in ("atomic", "atomic", "release"):  # the window of 1000 drops the oldest grasps
+        counter.locals = {
+            "infos": [{"low_level_steps": 1, "primitive": primitive}],
+            "dones": np.array([False]),
+        }
+        counter._on_step()
+    assert counter.primitive_shares() == {"grasp": 0.997, "atomic": 0.002, "release": 0.001}
+    logged = counter.model.logger.name_to_value
+    assert (logged["rollout/calls_grasp"], logged["rollout/calls_release"]) == (0.997, 0.001)
+    restored = LowLevelStepCounter(counters=counter.state())
+    assert restored.primitive_shares() == counter.primitive_shares()
+
+
 def test_the_fake_env_reports_the_step_counts_the_counter_reads(make_env) -> None:
     env = DummyVecEnv([make_env])
     result = evaluate(_FirstPrimitive(env), env, episodes=2, seed=0)
