@@ -275,6 +275,29 @@ def test_plot_draws_two_presets_and_two_seeds(runs: dict[tuple[str, int], Path],
         )
 
 
+def test_q_bias_compares_the_critic_with_the_return_that_followed(runs, tmp_path, capsys) -> None:
+    from file_modules import load_file
+
+    q_bias = load_file(Path(__file__).parents[2] / "scripts" / "q_bias.py", "q_bias")
+    rewards = np.array([[1.0, 0.0], [2.0, 5.0], [3.0, 1.0]])  # two env columns; rows in stored order
+    dones = np.array([[0, 0], [1, 0], [0, 1]])
+    returns, ended = q_bias.returns_that_followed(rewards, dones, gamma=0.5)
+    np.testing.assert_allclose(returns, [[2.0, 2.75], [2.0, 5.5], [3.0, 1.0]])
+    assert ended.tolist() == [[True, True], [True, True], [False, True]]  # the last row's episode goes on
+
+    run = runs[("maple", 0)]
+    result = q_bias.q_bias(run, None, transitions=5)
+    assert result["transitions"] == 5 and np.isfinite([result["q"], result["return"], result["gap"]]).all()
+    assert result["gap"] == pytest.approx(result["q"] - result["return"])
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    early = _first_checkpoint_steps(copy)
+    (copy / "checkpoints" / f"step_{int(early):09d}" / "replay_buffer.npz").unlink()
+    assert q_bias.main([str(copy), "--checkpoint", early]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "replay_buffer.npz" in err and err.count("\n") == 1
+
+
 def test_console_scripts_are_installed(capsys: pytest.CaptureFixture[str]) -> None:
     # Every script is on PATH and its entry point prints its usage; one of them is also run as a
     # process (each start imports torch and robosuite: seconds, so not all four).

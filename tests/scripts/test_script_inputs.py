@@ -29,6 +29,7 @@ BAD_INPUT = {
     "examples/sb3_contrib_tqc.py": (["--bogus"], "unrecognized arguments: --bogus"),
     "examples/torchrl_rollout.py": (["--env", "HyTL-Lift-Flat-v9"], "unknown env id 'HyTL-Lift-Flat-v9'"),
     "scripts/plot_train_logs.py": (["run", "--labels", "a", "b", "--out", "f.png"], "2 labels for 1 runs"),
+    "scripts/q_bias.py": (["no-such-run"], "'no-such-run' is not a run folder of hytl-train"),
 }  # fmt: skip
 
 
