@@ -50,7 +50,9 @@ class LowLevelStepCounter(BaseCallback):
         self.recent_primitives: deque[str] = deque(
             counters.get("recent_primitives", []), maxlen=self.PRIMITIVE_WINDOW
         )
-        self._primitive_names = dict.fromkeys(self.recent_primitives)  # in order of first use
+        # per primitive, its calls in the window, kept up to date on every call (not recounted)
+        self._primitive_counts = Counter(dict.fromkeys(self.recent_primitives, 0))  # in order of first use
+        self._primitive_counts.update(self.recent_primitives)
         self.low_level_steps = int(counters.get("low_level_steps", 0))
         self.primitive_calls = int(counters.get("primitive_calls", 0))
         self.episodes = int(counters.get("episodes", 0))
@@ -73,9 +75,8 @@ class LowLevelStepCounter(BaseCallback):
 
     def primitive_shares(self) -> dict[str, float]:
         """Each primitive seen so far and its share of the recent training calls."""
-        counts = Counter(self.recent_primitives)
         total = max(len(self.recent_primitives), 1)
-        return {name: counts[name] / total for name in self._primitive_names}
+        return {name: count / total for name, count in self._primitive_counts.items()}
 
     @property
     def success_rate(self) -> float:
@@ -96,8 +97,11 @@ class LowLevelStepCounter(BaseCallback):
         self.low_level_steps = self.model.num_low_level_steps + in_progress
         for info, done in zip(infos, dones, strict=False):
             if "primitive" in info:
-                self.recent_primitives.append(str(info["primitive"]))
-                self._primitive_names.setdefault(str(info["primitive"]))
+                if len(self.recent_primitives) == self.PRIMITIVE_WINDOW:
+                    self._primitive_counts[self.recent_primitives[0]] -= 1  # about to drop out
+                name = str(info["primitive"])
+                self.recent_primitives.append(name)
+                self._primitive_counts[name] += 1
             if done:
                 self.episodes += 1
                 self.recent_successes.append(bool(info.get("is_success", False)))
