@@ -9,10 +9,11 @@ as the learner's target takes it) beside the discounted return that followed it 
     python scripts/q_bias.py ~/hytl-runs/stack-bonus-once/HyTL-Stack-v0/hytl/seed_0 \\
         --checkpoint step_000070000
 
-The return stops at the episode's end, while the learner bootstraps through a time limit, so
-where rewards go on after it the return is lower than a correct Q by up to about
-``reward per call / (1 − γ)``; the script prints that bound too. A gap far beyond it is an
-overestimate.
+The return stops at the episode's end, while the learner bootstraps through a time limit (and
+every Stack episode ends at one). For an episode cut by a time limit the script therefore also
+prints the return with a tail: the reward rate of the episode's last ``--tail-calls`` calls,
+held forever, ``γⁿ · rate / (1 − γ)`` for a transition ``n`` calls before the cut. That is the
+value of staying where the episode ended; a Q far above both is an overestimate.
 """
 
 from __future__ import annotations
@@ -47,7 +48,26 @@ def returns_that_followed(
     return returns, ended
 
 
-def q_bias(run_dir: Path, checkpoint: str | None, transitions: int) -> dict[str, float]:
+def time_limit_tails(
+    rewards: np.ndarray, dones: np.ndarray, timeouts: np.ndarray, gamma: float, tail_calls: int
+) -> np.ndarray:
+    """Per stored row and env column: ``γⁿ · rate / (1 − γ)``, where the row's episode was cut by a
+    time limit ``n`` rows later and ``rate`` is its mean reward over its last ``tail_calls`` rows;
+    0 where the episode terminated or has not ended in the buffer."""
+    tails = np.zeros(rewards.shape, dtype=np.float64)
+    for column in range(rewards.shape[1]):
+        ends = np.nonzero(dones[:, column] > 0)[0]
+        start = 0
+        for end in ends:
+            if timeouts[end, column] > 0:
+                last = rewards[max(start, end + 1 - tail_calls) : end + 1, column]
+                calls_to_cut = np.arange(end + 1 - start, 0, -1)
+                tails[start : end + 1, column] = gamma**calls_to_cut * float(last.mean()) / (1 - gamma)
+            start = end + 1
+    return tails
+
+
+def q_bias(run_dir: Path, checkpoint: str | None, transitions: int, tail_calls: int = 5) -> dict[str, float]:
     """Mean reward per call, mean return that followed, mean min-Q and their gap (see the module doc)."""
     run = RunFolder(run_dir)
     _, options, preset, run_id = read_run(run)
@@ -83,16 +103,21 @@ def q_bias(run_dir: Path, checkpoint: str | None, transitions: int) -> dict[str,
         actions = policy.critic_actions(th.as_tensor(arrays["actions"][rows, columns], device=policy.device))
         q = policy.critic.from_features_part(policy.critic.features_part(features), actions)
         q = q.min(dim=0).values.cpu().numpy()
-    reward_per_call = float(arrays["rewards"][rows, columns].mean())
+    timeouts = arrays.get("timeouts", np.zeros_like(arrays["dones"]))
+    tails = time_limit_tails(arrays["rewards"], arrays["dones"], timeouts, model.gamma, tail_calls)
     followed = returns[rows, columns]
+    with_tail = followed + tails[rows, columns]
+    episode_ends = arrays["dones"][: rows.max() + 1] > 0
     return {
         "checkpoint": chosen.name,
         "transitions": len(rows),
-        "reward_per_call": reward_per_call,
+        "reward_per_call": float(arrays["rewards"][rows, columns].mean()),
         "return": float(followed.mean()),
+        "return_with_tail": float(with_tail.mean()),
         "q": float(q.mean()),
         "gap": float((q - followed).mean()),
-        "tail_bound": abs(reward_per_call) / (1 - model.gamma),
+        "gap_with_tail": float((q - with_tail).mean()),
+        "time_limit_share": float((timeouts[: rows.max() + 1] > 0)[episode_ends].mean()),
     }
 
 
@@ -101,20 +126,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("run_dir", type=Path, help="a hytl-train run folder")
     parser.add_argument("--checkpoint", help="checkpoint name or step count (default: the newest)")
     parser.add_argument("--transitions", type=positive_int, default=3000, help="newest transitions (3000)")
+    parser.add_argument(
+        "--tail-calls", type=positive_int, default=5, help="calls whose reward rate a cut episode holds (5)"
+    )
     parser.add_verbose()
     args = parser.parse_args(argv)
     quiet_robosuite(verbose=args.verbose)
     th.set_num_threads(1)
     try:
-        result = q_bias(args.run_dir, args.checkpoint, args.transitions)
+        result = q_bias(args.run_dir, args.checkpoint, args.transitions, args.tail_calls)
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(
         f"{args.run_dir} {result['checkpoint']}: {result['transitions']} transitions, "
         f"reward per call {result['reward_per_call']:.3f}, return that followed {result['return']:.2f}, "
-        f"min-Q {result['q']:.2f}, Q − return {result['gap']:+.2f} "
-        f"(a time limit hides at most about {result['tail_bound']:.1f})"
+        f"with the tail past a time limit {result['return_with_tail']:.2f}; min-Q {result['q']:.2f}, "
+        f"Q − return {result['gap']:+.2f}, Q − return with tail {result['gap_with_tail']:+.2f} "
+        f"({result['time_limit_share']:.0%} of the episodes ended by a time limit)"
     )
     return 0
 

@@ -284,11 +284,18 @@ def test_q_bias_compares_the_critic_with_the_return_that_followed(runs, tmp_path
     returns, ended = q_bias.returns_that_followed(rewards, dones, gamma=0.5)
     np.testing.assert_allclose(returns, [[2.0, 2.75], [2.0, 5.5], [3.0, 1.0]])
     assert ended.tolist() == [[True, True], [True, True], [False, True]]  # the last row's episode goes on
+    # Column 0's first episode is cut by a time limit: its last 2 calls' rate (1.5) held forever,
+    # discounted by the calls to the cut; column 1's episode terminated, so it has no tail.
+    timeouts = np.array([[0, 0], [1, 0], [0, 0]])
+    tails = q_bias.time_limit_tails(rewards, dones, timeouts, gamma=0.5, tail_calls=2)
+    np.testing.assert_allclose(tails, [[0.25 * 3.0, 0.0], [0.5 * 3.0, 0.0], [0.0, 0.0]])
 
     run = runs[("maple", 0)]
     result = q_bias.q_bias(run, None, transitions=5)
     assert result["transitions"] == 5 and np.isfinite([result["q"], result["return"], result["gap"]]).all()
     assert result["gap"] == pytest.approx(result["q"] - result["return"])
+    assert result["gap_with_tail"] == pytest.approx(result["q"] - result["return_with_tail"])
+    assert 0.0 <= result["time_limit_share"] <= 1.0
     copy = tmp_path / "run"
     shutil.copytree(run, copy)
     early = _first_checkpoint_steps(copy)
