@@ -20,11 +20,13 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch as th
 
 from hytl_envs.console import ScriptParser, positive_int, quiet_robosuite
+from hytl_sb3.hybrid_sac.env_facts import env_facts
 from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.envs import make_vec_env
 from hytl_sb3.runs.models import load_run_model, read_run
@@ -67,11 +69,13 @@ def time_limit_tails(
     return tails
 
 
-def q_bias(run_dir: Path, checkpoint: str | None, transitions: int, tail_calls: int = 5) -> dict[str, float]:
-    """Mean reward per call, mean return that followed, mean min-Q and their gap (see the module doc)."""
+def q_bias(run_dir: Path, checkpoint: str | None, transitions: int, tail_calls: int = 5) -> dict[str, Any]:
+    """Mean reward per call, mean return that followed (without and with the tail past a time
+    limit), mean min-Q and their gaps, in all and per primitive taken (see the module doc)."""
     run = RunFolder(run_dir)
     _, options, preset, run_id = read_run(run)
     env = make_vec_env(options.env, preset, 1, None, dict(options.env_kwargs), "dummy")
+    primitive_names = env_facts(env).primitive_names
     try:
         model, chosen = load_run_model(
             run, env, checkpoint, tool="q_bias", recorded=(options, preset, run_id)
@@ -101,6 +105,7 @@ def q_bias(run_dir: Path, checkpoint: str | None, transitions: int, tail_calls: 
         obs_tensor, _ = policy.obs_to_tensor(observation)
         features = policy.extract_features(obs_tensor, policy.features_extractor)
         actions = policy.critic_actions(th.as_tensor(arrays["actions"][rows, columns], device=policy.device))
+        taken = actions[:, : len(primitive_names)].argmax(dim=1).cpu().numpy()
         q = policy.critic.from_features_part(policy.critic.features_part(features), actions)
         q = q.min(dim=0).values.cpu().numpy()
     timeouts = arrays.get("timeouts", np.zeros_like(arrays["dones"]))
@@ -118,6 +123,15 @@ def q_bias(run_dir: Path, checkpoint: str | None, transitions: int, tail_calls: 
         "gap": float((q - followed).mean()),
         "gap_with_tail": float((q - with_tail).mean()),
         "time_limit_share": float((timeouts[: rows.max() + 1] > 0)[episode_ends].mean()),
+        "by_primitive": {
+            name: {
+                "share": float((taken == k).mean()),
+                "q": float(q[taken == k].mean()),
+                "return_with_tail": float(with_tail[taken == k].mean()),
+            }
+            for k, name in enumerate(primitive_names)
+            if (taken == k).any()
+        },
     }
 
 
@@ -145,6 +159,11 @@ def main(argv: list[str] | None = None) -> int:
         f"Q − return {result['gap']:+.2f}, Q − return with tail {result['gap_with_tail']:+.2f} "
         f"({result['time_limit_share']:.0%} of the episodes ended by a time limit)"
     )
+    for name, part in result["by_primitive"].items():
+        print(
+            f"  {name:<8} {part['share']:6.1%} of the transitions: min-Q {part['q']:8.2f}, "
+            f"return with tail {part['return_with_tail']:8.2f}"
+        )
     return 0
 
 

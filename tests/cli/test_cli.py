@@ -296,6 +296,10 @@ def test_q_bias_compares_the_critic_with_the_return_that_followed(runs, tmp_path
     assert result["gap"] == pytest.approx(result["q"] - result["return"])
     assert result["gap_with_tail"] == pytest.approx(result["q"] - result["return_with_tail"])
     assert 0.0 <= result["time_limit_share"] <= 1.0
+    parts = result["by_primitive"]
+    assert set(parts) <= {"reach", "grasp", "push", "release", "atomic"}
+    assert sum(part["share"] for part in parts.values()) == pytest.approx(1.0)
+    assert sum(part["share"] * part["q"] for part in parts.values()) == pytest.approx(result["q"], rel=1e-5)
     copy = tmp_path / "run"
     shutil.copytree(run, copy)
     early = _first_checkpoint_steps(copy)
