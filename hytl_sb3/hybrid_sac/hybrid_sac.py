@@ -19,7 +19,7 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from hytl_envs.env import EEF_POS
-from hytl_sb3.hybrid_sac.buffers import DictNStepReplayBuffer
+from hytl_sb3.hybrid_sac.buffers import DictNStepReplayBuffer, keep_prior_rows, prior_rows, sample_with_prior
 from hytl_sb3.hybrid_sac.env_facts import env_facts, task_discrete_entropy_scales
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
 from hytl_sb3.hybrid_sac.waypoint_inference import WaypointInference
@@ -193,6 +193,10 @@ class HybridSAC(SAC):
     :param n_steps: transitions (primitive calls) summed in the critic target's return, with
         ``γ^n`` on the bootstrapped value (:class:`~hytl_sb3.hybrid_sac.buffers.DictNStepReplayBuffer`);
         1: the one-step target (MAPLE)
+    :param prior_batch_fraction: share of every batch drawn from the prior data at the start of
+        the replay buffer (``hytl-train --demos N``), the rest from the agent's own transitions,
+        as RLPD's symmetric sampling does at 0.5; the prior rows are then never overwritten.
+        0 (default): one uniform draw over the whole buffer, prior data included
     :param stats_window_size: window of the rollout statistics
     :param tensorboard_log: tensorboard log folder (``None``: no tensorboard)
     :param policy_kwargs: keyword arguments of :class:`HybridSACPolicy`
@@ -248,6 +252,7 @@ class HybridSAC(SAC):
         max_grad_norm: float | None = None,
         learning_rate_after_switch: float | None = None,
         n_steps: int = 1,
+        prior_batch_fraction: float = 0.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -303,6 +308,9 @@ class HybridSAC(SAC):
         self.waypoint_shaping_weight = waypoint_shaping_weight
         self.waypoint_bonus_once = waypoint_bonus_once
         self.planner_baseline_window = planner_baseline_window
+        if not 0.0 <= prior_batch_fraction < 1.0:
+            raise ValueError(f"prior_batch_fraction must be in [0, 1), got {prior_batch_fraction}")
+        self.prior_batch_fraction = prior_batch_fraction
         if low_level_steps_per_gradient_step is not None and not low_level_steps_per_gradient_step > 0:
             raise ValueError(
                 f"low_level_steps_per_gradient_step must be positive, got {low_level_steps_per_gradient_step}"
@@ -565,6 +573,7 @@ class HybridSAC(SAC):
         rollout = self._waypoint_rollout
         if rollout is None:
             super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+            keep_prior_rows(replay_buffer)
             return
         assert isinstance(new_obs, dict) and isinstance(self._last_obs, dict)
         if self._vec_normalize_env is not None:
@@ -585,6 +594,7 @@ class HybridSAC(SAC):
             dones,
             infos,
         )
+        keep_prior_rows(replay_buffer)
         self._last_obs = new_obs
 
     def _count_low_level_steps(self, infos: list[dict[str, Any]]) -> None:
@@ -621,7 +631,12 @@ class HybridSAC(SAC):
 
         for gradient_step in range(gradient_steps):
             target_discrete, target_continuous = self.target_entropies()
-            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            if self.prior_batch_fraction > 0:
+                data = sample_with_prior(
+                    self.replay_buffer, batch_size, self.prior_batch_fraction, self._vec_normalize_env
+                )
+            else:
+                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             # n-step samples carry γ^m per transition ([batch, 1], as the rewards)
             discounts = data.discounts.flatten() if data.discounts is not None else self.gamma
             # One extractor pass over observations and next observations: the distinct formulas
@@ -777,6 +792,12 @@ class HybridSAC(SAC):
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfHybridSAC:
+        if self.prior_batch_fraction > 0 and not prior_rows(self.replay_buffer):
+            raise ValueError(
+                f"prior_batch_fraction={self.prior_batch_fraction} needs prior data at the start of the "
+                "replay buffer, and it holds none: add it before learning (hytl-train --demos N, "
+                "hytl_sb3.runs.demos.add_demonstrations)"
+            )
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,

@@ -40,6 +40,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.save_util import recursive_getattr
 from stable_baselines3.common.utils import get_device
 
+from hytl_sb3.hybrid_sac.buffers import prior_rows
 from hytl_sb3.runs.folder import Checkpoint, RunError, RunFolder, read_json_table, write_json_atomic
 
 #: Tag written into every checkpoint's state.json.
@@ -103,7 +104,7 @@ def save_replay_buffer(buffer: ReplayBuffer, path: str | Path) -> None:
     """
     filled = buffer.buffer_size if buffer.full else buffer.pos
     arrays = {name: array[:filled] for name, array in _buffer_arrays(buffer).items()}
-    meta = np.array([buffer.pos, int(buffer.full), buffer.buffer_size], dtype=np.int64)
+    meta = np.array([buffer.pos, int(buffer.full), buffer.buffer_size, prior_rows(buffer)], dtype=np.int64)
     with open(path, "wb") as handle:
         np.savez(handle, __meta__=meta, **arrays)
 
@@ -124,7 +125,8 @@ def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
         raise CheckpointError(f"{path} is not a replay buffer archive: {error}") from error
     meta = stored.pop("__meta__", None)
     targets = _buffer_arrays(buffer)
-    if meta is None or meta.shape != (3,) or set(stored) != set(targets):
+    # [pos, full, capacity, prior rows]; archives written before prior rows existed hold 3
+    if meta is None or meta.shape not in ((3,), (4,)) or set(stored) != set(targets):
         raise CheckpointError(f"{path} holds {sorted(stored)}, not the arrays of this model's buffer")
     pos, full = int(meta[0]), bool(meta[1])
     rows = {len(array) for array in stored.values()}
@@ -145,6 +147,9 @@ def load_replay_buffer(model: OffPolicyAlgorithm, path: str | Path) -> None:
     for name, array in stored.items():
         targets[name][:filled] = array
     buffer.pos, buffer.full = pos, full
+    kept = int(meta[3]) if len(meta) == 4 else 0
+    if kept or prior_rows(buffer):
+        buffer.prior_rows = kept  # type: ignore[attr-defined]
 
 
 # -- the model's tensors and counters ------------------------------------------------------------

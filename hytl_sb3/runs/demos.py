@@ -6,6 +6,8 @@ transition, exactly as the model would have stored it had it taken that action: 
 hybrid action, the env's reward, and for the waypoint methods the current waypoint of a plan
 sampled by the (untrained) planner and the guidance term added to the reward. The demonstrations
 count neither as training steps nor towards the budget, and the planner does not train on them.
+With ``HybridSAC(prior_batch_fraction=f)`` (``hytl-train --prior-batch-fraction f``) they are
+marked as the buffer's prior rows: kept for the whole run, and a share ``f`` of every batch.
 
 This is an option outside the paper's methods: none of the presets or profiles uses it.
 """
@@ -152,4 +154,6 @@ def add_demonstrations(
             np.concatenate([t["done"] for t in chunk]),
             [{"TimeLimit.truncated": t["truncated"]} for t in chunk],
         )
+    if model.prior_batch_fraction > 0:
+        buffer.prior_rows = buffer.pos  # type: ignore[attr-defined]  # kept, and sampled apart
     return Demonstrations(episodes, successes, len(transitions), low_level_steps)

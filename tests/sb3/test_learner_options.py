@@ -190,6 +190,8 @@ def test_the_paper_profile_keeps_maples_update() -> None:
         "discrete_entropy_scales",
     ):
         assert option not in PROFILES["paper"]
+    # Prior data is an option outside the paper's methods: in no profile at all.
+    assert all("prior_batch_fraction" not in profile for profile in PROFILES.values())
 
 
 @pytest.mark.parametrize("backup", [True, False])

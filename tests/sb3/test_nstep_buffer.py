@@ -93,3 +93,32 @@ def test_hybrid_sac_learns_with_n_step_targets(make_env) -> None:
     assert model._n_updates > 0 and seen and seen[0].discounts.shape == (TINY["batch_size"], 1)
     with pytest.raises(ValueError, match="n_steps must be 1 or more"):
         make_model("maple", make_env(), seed=0, n_steps=0, **TINY)
+
+
+def test_prior_rows_are_kept_when_the_buffer_wraps_and_sampled_at_their_share() -> None:
+    from hytl_sb3.hybrid_sac.buffers import keep_prior_rows, sample_with_prior
+
+    buffer = DictNStepReplayBuffer(8, spaces.Dict({"x": BOX}), ACTION, device="cpu", n_steps=3, gamma=0.5)
+    _fill(buffer, [90, 91, 92], [0, 0, 1])  # a 3-call demonstration in rows 0-2
+    buffer.prior_rows = 3
+    with pytest.raises(ValueError, match="holds no prior data"):
+        sample_with_prior(DictNStepReplayBuffer(8, spaces.Dict({"x": BOX}), ACTION, device="cpu"), 4, 0.5)
+    np.random.seed(0)  # noqa: NPY002  (the buffers draw from numpy's global generator)
+    alone = sample_with_prior(buffer, 16, 0.5)  # no own rows yet: the whole batch is prior data
+    assert (alone.observations["x"][:, 0] < 3).all()
+    for reward in range(1, 9):  # 8 own transitions in a buffer of 8 rows with 3 kept
+        _fill(buffer, [reward], [0])
+        row = (buffer.pos - 1) % 8
+        buffer.observations["x"][row], buffer.next_observations["x"][row] = 10 + reward, 10.5 + reward
+        keep_prior_rows(buffer)
+    assert buffer.full and buffer.pos == 3 + 8 % 5  # rows 3-7 are a ring: rewards 6, 7, 8, 4, 5
+    np.testing.assert_array_equal(buffer.rewards[:, 0], [90, 91, 92, 6, 7, 8, 4, 5])
+    batch = sample_with_prior(buffer, 64, 0.25)
+    observed = batch.observations["x"][:, 0].numpy()
+    assert (observed[:16] < 3).all() and (observed[16:] > 10).all()  # a quarter from the prior rows
+    # n-step windows follow the own rows' ring: row 7 (reward 5) goes on to row 3 (6) and row 4
+    # (7), row 6 (4) to rows 7 and 3, the newest (row 5, reward 8) ends its window, and a prior
+    # row's window ends with its episode.
+    samples = buffer._get_samples(np.array([7, 6, 5, 0]))
+    np.testing.assert_allclose(samples.rewards.squeeze(1), [5 + 3 + 7 / 4, 4 + 2.5 + 6 / 4, 8, 90 + 45.5 + 23])
+    np.testing.assert_allclose(samples.next_observations["x"][:, 1], [17.5, 16.5, 18.5, 2.5])
