@@ -120,5 +120,7 @@ def test_prior_rows_are_kept_when_the_buffer_wraps_and_sampled_at_their_share() 
     # (7), row 6 (4) to rows 7 and 3, the newest (row 5, reward 8) ends its window, and a prior
     # row's window ends with its episode.
     samples = buffer._get_samples(np.array([7, 6, 5, 0]))
-    np.testing.assert_allclose(samples.rewards.squeeze(1), [5 + 3 + 7 / 4, 4 + 2.5 + 6 / 4, 8, 90 + 45.5 + 23])
+    np.testing.assert_allclose(
+        samples.rewards.squeeze(1), [5 + 3 + 7 / 4, 4 + 2.5 + 6 / 4, 8, 90 + 45.5 + 23]
+    )
     np.testing.assert_allclose(samples.next_observations["x"][:, 1], [17.5, 16.5, 18.5, 2.5])

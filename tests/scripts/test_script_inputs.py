@@ -94,6 +94,7 @@ SWEEP_FILES = {
     "scripts/lift_comparison.toml": (PAPER_METHODS, (0, 1, 2), {"HyTL-Lift-v0": 100_000}, "cpu"),
     "scripts/stack.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_bonus_once.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
+    "scripts/stack_demos.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/reproduce_paper.toml": (
         PAPER_METHODS,
         tuple(range(6)),
@@ -121,7 +122,7 @@ def test_sweep_files_expand_to_their_grids(name: str) -> None:
     assert {trial.options.get("profile") for trial in trials} == {profile}
 
 
-def test_the_bonus_once_screen_differs_from_the_stack_sweep_by_that_option_only() -> None:
+def test_the_stack_screens_differ_from_the_stack_sweep_by_their_options_only() -> None:
     from hytl_sb3.sweep.grid import expand, load_sweep_config
 
     screen = {
@@ -134,6 +135,12 @@ def test_the_bonus_once_screen_differs_from_the_stack_sweep_by_that_option_only(
         if trial.method == "hytl"
     }
     assert screen == {seed: {**options, "waypoint_bonus_once": True} for seed, options in sweep.items()}
+    demos = {
+        trial.seed: trial.options for trial in expand(load_sweep_config(ROOT / "scripts/stack_demos.toml"))
+    }
+    assert demos == {
+        seed: {**options, "demos": 20, "prior_batch_fraction": 0.5} for seed, options in screen.items()
+    }
 
 
 def test_every_sweep_file_in_scripts_is_checked() -> None:
