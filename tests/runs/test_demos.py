@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -62,35 +63,18 @@ def test_a_method_without_the_scripted_primitives_is_refused() -> None:
         add_demonstrations(model, "HyTL-Lift-v0", 1)
 
 
-def test_prior_rows_are_marked_kept_and_checkpointed(tmp_path: Path) -> None:
-    from hytl_sb3.runs.checkpoints import load_replay_buffer, save_replay_buffer
-
-    settings = {**SMALL, "learning_starts": 5, "prior_batch_fraction": 0.5}
-    model = make_model("maple", "HyTL-Lift-v0", seed=0, **settings)
-    with pytest.raises(ValueError, match=r"needs prior data .* \(hytl-train --demos N"):
-        model.learn(30)
-    demos = add_demonstrations(model, "HyTL-Lift-v0", 1)
-    buffer = model.replay_buffer
-    assert buffer.prior_rows == demos.transitions
-    prior = buffer.rewards[: demos.transitions].copy()
-    model.learn(20)
-    assert model._n_updates > 0 and buffer.pos > demos.transitions
-    np.testing.assert_array_equal(buffer.rewards[: demos.transitions], prior)
-    save_replay_buffer(buffer, tmp_path / "buffer.npz")
-    restored = make_model("maple", "HyTL-Lift-v0", seed=0, **settings)
-    load_replay_buffer(restored, tmp_path / "buffer.npz")
-    assert restored.replay_buffer.prior_rows == demos.transitions
-    with pytest.raises(ValueError, match=r"prior_batch_fraction must be in \[0, 1\), got 1.0"):
-        make_model("maple", "HyTL-Lift-v0", **{**settings, "prior_batch_fraction": 1.0})
-
-
 def test_hytl_train_demos(tmp_path: Path, tiny: list[str], capsys) -> None:
     out = tmp_path / "demos"
     arguments = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--steps", "150", "--eval-every", "150"]
     train([*arguments, "--demos", "1", "--prior-batch-fraction", "0.5", "--out", str(out), *tiny])
     config = json.loads((out / "config.json").read_text())
     assert config["demos"] == 1 and config["preset"]["prior_batch_fraction"] == 0.5
-    assert "transitions of 1 scripted episodes (1 successful" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "transitions of 1 scripted episodes (1 successful" in printed
+    transitions = int(re.search(r"hytl-train: (\d+) transitions of 1 scripted", printed).group(1))
+    (checkpoint,) = sorted((out / "checkpoints").glob("step_*"))[-1:]
+    with np.load(checkpoint / "replay_buffer.npz") as archive:
+        assert archive["__meta__"][3] == transitions  # the demonstration rows, marked as prior data
     with pytest.raises(RunError, match=r"--demos: .*full primitive set"):
         train(["--env", "HyTL-Lift-v0", "--algo", "sac", "--steps", "150", "--demos", "1",
                "--out", str(tmp_path / "sac"), *tiny])  # fmt: skip

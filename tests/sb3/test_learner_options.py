@@ -232,3 +232,25 @@ def test_an_env_without_low_level_steps_is_refused_not_miscounted(make_env) -> N
     model.set_logger(configure(None, []))
     model.learn(SMALL["learning_starts"] + 5)
     assert model._n_updates > 0
+
+
+def test_prior_rows_stay_through_a_wrap_and_are_checkpointed(make_env, tmp_path) -> None:
+    from hytl_sb3.runs.checkpoints import load_replay_buffer, save_replay_buffer
+
+    settings = {**SMALL, "buffer_size": 50, "learning_starts": 5, "prior_batch_fraction": 0.5}
+    model = make_model("maple", make_env(), seed=0, **settings)
+    model.set_logger(configure(None, []))
+    with pytest.raises(ValueError, match=r"needs prior data .* \(hytl-train --demos N"):
+        model.learn(10)
+    model.prior_batch_fraction = 0.0  # collect 20 one-call episodes, then call them prior data
+    model.learn(20)
+    model.replay_buffer.prior_rows, model.prior_batch_fraction = 20, 0.5
+    prior = model.replay_buffer.observations["state"][:20].copy()
+    model.learn(45, reset_num_timesteps=False)  # 65 transitions through 50 rows
+    buffer = model.replay_buffer
+    assert buffer.full and 20 <= buffer.pos < 50 and model._n_updates > 45
+    np.testing.assert_array_equal(buffer.observations["state"][:20], prior)
+    save_replay_buffer(buffer, tmp_path / "buffer.npz")
+    restored = make_model("maple", make_env(), seed=0, **settings)
+    load_replay_buffer(restored, tmp_path / "buffer.npz")
+    assert restored.replay_buffer.prior_rows == 20 and restored.replay_buffer.pos == buffer.pos
