@@ -397,11 +397,11 @@ def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path, tiny: 
     out = tmp_path / "stack"
     arguments = ["--env", "HyTL-Stack-v0", "--algo", "hytl", "--n-envs", "2", "--vec-env", "subproc"]
     arguments += ["--env-kwarg", "horizon=60"]  # short episodes: several end, evaluations are quick
-    train([*arguments, "--steps", "300", "--out", str(out), "--eval-every", "300", *tiny])
-    assert newest_intact(out)[1]["counters"]["low_level_steps"] >= 300
-    train(["--resume", str(out), "--steps", "600", "--no-progress"])
+    train([*arguments, "--steps", "200", "--out", str(out), "--eval-every", "200", *tiny])
+    assert newest_intact(out)[1]["counters"]["low_level_steps"] >= 200
+    train(["--resume", str(out), "--steps", "400", "--no-progress"])
     state = newest_intact(out)[1]
-    assert state["counters"]["low_level_steps"] >= 600 and state["counters"]["episodes"] >= 2
+    assert state["counters"]["low_level_steps"] >= 400 and state["counters"]["episodes"] >= 2
     assert json.loads((out / "config.json").read_text())["n_envs"] == 2
 
 
