@@ -191,6 +191,18 @@ class WaypointRollout:
             self.last_waypoints = guidance.plans.copy()
         return waypoint, next_waypoint, stored_reward
 
+    def statistics(self) -> dict[str, list[float]]:
+        """The windows that outlive an episode: the REINFORCE baseline's returns and the logged
+        guidance per episode (for a checkpoint: a resumed run goes on with the same baseline)."""
+        return {"planner_returns": list(self._planner_returns), "r_way": list(self._r_way_buffer)}
+
+    def restore_statistics(self, statistics: dict[str, list[float]]) -> None:
+        """Refill the windows :meth:`statistics` returned (a missing one stays empty)."""
+        self._planner_returns.clear()
+        self._planner_returns.extend(float(value) for value in statistics.get("planner_returns", []))
+        self._r_way_buffer.clear()
+        self._r_way_buffer.extend(float(value) for value in statistics.get("r_way", []))
+
     @property
     def return_baseline(self) -> float:
         """The REINFORCE baseline ``b``: mean return of the last finished episodes trained on."""

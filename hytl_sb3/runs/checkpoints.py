@@ -256,10 +256,14 @@ def _optimizer_misfit(own: dict[str, Any], stored: Any) -> str | None:
 
 
 def training_state(model: BaseAlgorithm) -> dict[str, Any]:
-    """The counters and schedules of :data:`TRAINING_STATE`, and SB3's episode statistics."""
+    """The counters and schedules of :data:`TRAINING_STATE`, SB3's episode statistics, and the
+    waypoint planner's (its REINFORCE baseline's window)."""
     state = {name: getattr(model, name) for name in TRAINING_STATE if hasattr(model, name)}
     state["ep_info_buffer"] = [dict(info) for info in (model.ep_info_buffer or [])]
     state["ep_success_buffer"] = [bool(success) for success in (model.ep_success_buffer or [])]
+    rollout = getattr(model, "_waypoint_rollout", None)
+    if rollout is not None:
+        state["waypoint_statistics"] = rollout.statistics()
     return json.loads(json.dumps(state, default=float))
 
 
@@ -271,6 +275,9 @@ def restore_training_state(model: BaseAlgorithm, state: dict[str, Any]) -> None:
     window = model._stats_window_size
     model.ep_info_buffer = deque(state.get("ep_info_buffer", []), maxlen=window)
     model.ep_success_buffer = deque(state.get("ep_success_buffer", []), maxlen=window)
+    rollout = getattr(model, "_waypoint_rollout", None)
+    if rollout is not None:
+        rollout.restore_statistics(state.get("waypoint_statistics", {}))
 
 
 # -- writing, checking and choosing checkpoints --------------------------------------------------

@@ -21,8 +21,10 @@ from hytl_sb3.runs.checkpoints import (
     load_checkpoint,
     newest_intact,
     remove_staging,
+    restore_training_state,
     save_checkpoint,
     sha256,
+    training_state,
     validate_checkpoint,
 )
 
@@ -363,3 +365,23 @@ def test_a_bug_while_loading_propagates_and_no_checkpoint_is_skipped(
             load=lambda c, state: load_checkpoint(fresh, c, state),
         )
     assert skipped == []
+
+
+def test_the_waypoint_planners_baseline_window_survives_a_resume(make_env) -> None:
+    from stable_baselines3.common.logger import configure
+
+    from hytl_sb3.presets import make_model
+
+    small = {"net_arch": (16, 16), "batch_size": 16, "learning_starts": 10, "n_waypoints": 2}
+    small["transformer_kwargs"] = {"d_model": 8, "n_heads": 2, "n_layers": 1, "dim_feedforward": 16}
+    model = make_model("hytl", make_env(), seed=0, low_level_steps_per_gradient_step=None, **small)
+    model.set_logger(configure(None, []))
+    model.learn(40)  # one-call episodes: the planner trains on each and its baseline window fills
+    rollout = model._waypoint_rollout
+    assert len(rollout.statistics()["planner_returns"]) >= 20
+    state = training_state(model)
+    resumed = make_model("hytl", make_env(), seed=1, low_level_steps_per_gradient_step=None, **small)
+    restore_training_state(resumed, json.loads(json.dumps(state)))
+    assert resumed._waypoint_rollout.statistics() == rollout.statistics()
+    assert resumed._waypoint_rollout.return_baseline == pytest.approx(rollout.return_baseline)
+    assert rollout.return_baseline != 0.0  # a fresh window's baseline, which a resume used to start from
