@@ -38,21 +38,27 @@ def keep_prior_rows(buffer: ReplayBuffer) -> None:
         buffer.pos = rows
 
 
+def prior_batch_rows(buffer: ReplayBuffer, batch_size: int, prior_fraction: float) -> int:
+    """How many rows of a :func:`sample_with_prior` batch are prior rows: they come first."""
+    upper = buffer.buffer_size if buffer.full else buffer.pos
+    return batch_size if upper <= prior_rows(buffer) else round(batch_size * prior_fraction)
+
+
 def sample_with_prior(
     buffer: ReplayBuffer, batch_size: int, prior_fraction: float, env: VecNormalize | None = None
 ) -> ReplayBufferSamples | DictReplayBufferSamples:
     """A batch with ``round(batch_size · prior_fraction)`` rows drawn uniformly from the prior
-    rows and the rest uniformly from the agent's own (all from the prior ones while there are
-    none yet)."""
+    rows, first, and the rest uniformly from the agent's own (all from the prior ones while
+    there are none yet)."""
     rows = prior_rows(buffer)
     if not rows:
         raise ValueError("the replay buffer holds no prior data (no prior_rows marked)")
     upper = buffer.buffer_size if buffer.full else buffer.pos
+    n_prior = prior_batch_rows(buffer, batch_size, prior_fraction)
     # numpy's global generator, as SB3's buffers (seeded by set_random_seed)
-    if upper <= rows:
+    if n_prior == batch_size:
         batch_inds = np.random.randint(0, rows, size=batch_size)  # noqa: NPY002
     else:
-        n_prior = round(batch_size * prior_fraction)
         batch_inds = np.concatenate(
             [
                 np.random.randint(0, rows, size=n_prior),  # noqa: NPY002

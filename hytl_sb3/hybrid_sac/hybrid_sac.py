@@ -19,7 +19,13 @@ from stable_baselines3.common.utils import polyak_update
 from torch.nn import functional as F
 
 from hytl_envs.env import EEF_POS
-from hytl_sb3.hybrid_sac.buffers import DictNStepReplayBuffer, keep_prior_rows, prior_rows, sample_with_prior
+from hytl_sb3.hybrid_sac.buffers import (
+    DictNStepReplayBuffer,
+    keep_prior_rows,
+    prior_batch_rows,
+    prior_rows,
+    sample_with_prior,
+)
 from hytl_sb3.hybrid_sac.env_facts import env_facts, task_discrete_entropy_scales
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
 from hytl_sb3.hybrid_sac.waypoint_inference import WaypointInference
@@ -197,6 +203,12 @@ class HybridSAC(SAC):
         the replay buffer (``hytl-train --demos N``), the rest from the agent's own transitions,
         as RLPD's symmetric sampling does at 0.5; the prior rows are then never overwritten.
         0 (default): one uniform draw over the whole buffer, prior data included
+    :param bc_weight: weight of behaviour cloning of the prior rows of every batch (needs
+        ``prior_batch_fraction > 0``), as in Nair et al. 2018 (demonstrations with a Q filter):
+        on each prior row whose stored action the critic values at least as highly as the
+        policy's own, the actor loss gains ``−log π_k(k|s) + ‖tanh μ_k(s) − x‖²`` (the stored
+        primitive ``k`` and parameters ``x``), times the batch's mean ``|Q|`` so that its share
+        does not shrink as Q grows (TD3+BC's normalisation). 0 (default): none
     :param stats_window_size: window of the rollout statistics
     :param tensorboard_log: tensorboard log folder (``None``: no tensorboard)
     :param policy_kwargs: keyword arguments of :class:`HybridSACPolicy`
@@ -253,6 +265,7 @@ class HybridSAC(SAC):
         learning_rate_after_switch: float | None = None,
         n_steps: int = 1,
         prior_batch_fraction: float = 0.0,
+        bc_weight: float = 0.0,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -311,6 +324,14 @@ class HybridSAC(SAC):
         if not 0.0 <= prior_batch_fraction < 1.0:
             raise ValueError(f"prior_batch_fraction must be in [0, 1), got {prior_batch_fraction}")
         self.prior_batch_fraction = prior_batch_fraction
+        if not (np.isfinite(bc_weight) and bc_weight >= 0.0):
+            raise ValueError(f"bc_weight must be 0 or more, got {bc_weight}")
+        if bc_weight > 0 and prior_batch_fraction == 0:
+            raise ValueError(
+                f"bc_weight={bc_weight} clones the prior rows of each batch: it needs prior_batch_fraction > 0 "
+                "(hytl-train --demos N --prior-batch-fraction 0.5)"
+            )
+        self.bc_weight = bc_weight
         if low_level_steps_per_gradient_step is not None and not low_level_steps_per_gradient_step > 0:
             raise ValueError(
                 f"low_level_steps_per_gradient_step must be positive, got {low_level_steps_per_gradient_step}"
@@ -710,6 +731,16 @@ class HybridSAC(SAC):
                     1
                 ).mean() + (parameter_weights * parameter_value).sum(1).mean()
 
+            if self.bc_weight > 0:
+                n_prior = prior_batch_rows(self.replay_buffer, batch_size, self.prior_batch_fraction)
+                bc_loss, cloned = self._cloning_loss(
+                    data.actions[:n_prior], features[:n_prior], log_pi_k[:n_prior], current_q[:, :n_prior],
+                    (pi_k * q_pi)[:n_prior].sum(1), q_pi,
+                )  # fmt: skip
+                actor_loss = actor_loss + bc_loss
+                logs["bc_loss"].append(bc_loss.detach())
+                logs["bc_cloned"].append(cloned)
+
             policy.optimizer.zero_grad()
             (critic_loss + actor_loss).backward()
             if self.max_grad_norm is not None:
@@ -761,6 +792,38 @@ class HybridSAC(SAC):
             assert rollout is not None
             self.logger.record("train/planner_loss", planner_loss)
             self.logger.record("train/planner_return_baseline", rollout.return_baseline)
+
+    def _cloning_loss(
+        self,
+        actions: th.Tensor,
+        features: th.Tensor,
+        log_pi_k: th.Tensor,
+        q_stored: th.Tensor,
+        q_policy: th.Tensor,
+        q_pi: th.Tensor,
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Behaviour cloning of the prior rows with the Q filter (see ``bc_weight``).
+
+        :param actions: the rows' stored flattened actions ``(N, K + P)``
+        :param features: their features (with gradient) ``(N, F)``
+        :param log_pi_k: ``log π_k`` at them ``(N, K)``
+        :param q_stored: every critic's value of the stored actions ``(n_critics, N)``
+        :param q_policy: the value of the policy's own choice there ``(N,)``
+        :param q_pi: the batch's ``Q`` of every primitive, for the scale
+        :return: the loss, and the share of the rows it cloned
+        """
+        num_primitives = self.num_primitives
+        primitive = actions[:, :num_primitives].argmax(dim=1)
+        rows = th.arange(actions.shape[0], device=actions.device)
+        _, mean, _ = self.actor.heads(features)
+        with th.no_grad():
+            # A stored primitive the policy may not choose (e.g. atomic-only SAC) is not cloned.
+            keep = (q_stored.min(dim=0).values >= q_policy) & self.actor.allowed_mask[primitive]
+            keep = keep.to(features.dtype)
+            scale = q_pi.abs().mean()
+        squared_error = (th.tanh(mean[rows, primitive]) - actions[:, num_primitives:]).square().sum(1)
+        per_row = -log_pi_k[rows, primitive] + squared_error
+        return self.bc_weight * scale * (keep * per_row).mean(), keep.mean()
 
     def _expected_next_value(
         self,

@@ -254,3 +254,76 @@ def test_prior_rows_stay_through_a_wrap_and_are_checkpointed(make_env, tmp_path)
     restored = make_model("maple", make_env(), seed=0, **settings)
     load_replay_buffer(restored, tmp_path / "buffer.npz")
     assert restored.replay_buffer.prior_rows == 20 and restored.replay_buffer.pos == buffer.pos
+
+
+def prior_data_model(make_env, **overrides: Any) -> HybridSAC:
+    """A model whose buffer starts with 20 transitions marked as prior data."""
+    settings = {**SMALL, "buffer_size": 100, "learning_starts": 5, **overrides}
+    fraction, bc_weight = settings.pop("prior_batch_fraction", 0.5), settings.pop("bc_weight", 0.0)
+    model = make_model("maple", make_env(), seed=0, **settings)
+    model.set_logger(configure(None, []))
+    model.learn(20)
+    model.replay_buffer.prior_rows, model.prior_batch_fraction, model.bc_weight = 20, fraction, bc_weight
+    # One demonstrated action everywhere: the third primitive, every parameter at 0.5.
+    actions = model.replay_buffer.actions[:20]
+    actions[:] = 0.5
+    actions[..., : model.num_primitives] = -1.0
+    actions[..., 2] = 1.0
+    return model
+
+
+def test_bc_weight_is_refused_without_prior_sampling_or_out_of_range(make_env) -> None:
+    with pytest.raises(ValueError, match=r"needs prior_batch_fraction > 0 \(hytl-train --demos N"):
+        make_model("maple", make_env(), seed=0, **SMALL, bc_weight=1.0)
+    for weight in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="bc_weight must be 0 or more"):
+            make_model("maple", make_env(), seed=0, **SMALL, prior_batch_fraction=0.5, bc_weight=weight)
+    assert all("bc_weight" not in profile for profile in PROFILES.values())
+
+
+def test_cloning_loss_takes_the_rows_the_q_filter_keeps(make_env) -> None:
+    model = prior_data_model(make_env, bc_weight=0.5)
+    buffer, policy = model.replay_buffer, model.policy
+    data = buffer._get_samples(np.arange(8))
+    with th.no_grad():
+        features = policy.extract_features(data.observations, policy.features_extractor)
+        log_pi_k, mean, _ = model.actor.heads(features)
+    q_pi = th.full((8, model.num_primitives), -4.0)  # mean |Q| = 4
+    stored = data.actions[:, : model.num_primitives].argmax(1)
+    expected = -log_pi_k[th.arange(8), stored] + (
+        (th.tanh(mean[th.arange(8), stored]) - data.actions[:, model.num_primitives :]) ** 2
+    ).sum(1)
+    q_stored = th.zeros(2, 8)
+    q_policy = th.tensor([-1.0] * 4 + [1.0] * 4)  # the filter keeps the first four rows
+    with th.no_grad():
+        loss, cloned = model._cloning_loss(data.actions, features, log_pi_k, q_stored, q_policy, q_pi)
+    assert float(cloned) == 0.5
+    assert float(loss) == pytest.approx(0.5 * 4.0 * float(expected[:4].sum()) / 8, rel=1e-5)
+    with th.no_grad():
+        loss, cloned = model._cloning_loss(data.actions, features, log_pi_k, q_stored, q_policy + 5, q_pi)
+    assert float(loss) == 0.0 and float(cloned) == 0.0
+
+
+def test_cloning_moves_the_policy_to_the_prior_actions(make_env) -> None:
+    """Trained with a large weight, the policy takes the prior rows' primitives and parameters."""
+
+    def fit_to_prior(model: HybridSAC) -> tuple[float, float]:
+        model.learn(60, reset_num_timesteps=False)  # ~60 gradient steps on half-prior batches
+        data = model.replay_buffer._get_samples(np.arange(20))
+        with th.no_grad():
+            features = model.policy.extract_features(data.observations, model.policy.features_extractor)
+            log_pi_k, mean, _ = model.actor.heads(features)
+        stored = data.actions[:, : model.num_primitives].argmax(1)
+        rows = th.arange(20)
+        error = (th.tanh(mean[rows, stored]) - data.actions[:, model.num_primitives :]).square().sum(1)
+        return float(log_pi_k[rows, stored].exp().mean()), float(error.mean())
+
+    without = fit_to_prior(prior_data_model(make_env))
+    cloned = prior_data_model(make_env, bc_weight=10.0)
+    with_cloning = fit_to_prior(cloned)
+    # The stored primitive is more likely (the discrete temperature, which holds the choice's
+    # entropy near 0.97 ln K this early, keeps it from certainty).
+    assert with_cloning[0] > 1.5 * without[0]
+    assert with_cloning[1] < 0.5 * without[1]  # the parameters are closer to the stored ones
+    logged = cloned.logger.name_to_value
+    assert logged["train/bc_loss"] > 0 and 0 < logged["train/bc_cloned"] <= 1

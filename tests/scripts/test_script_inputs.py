@@ -96,6 +96,7 @@ SWEEP_FILES = {
     "scripts/stack_bonus_once.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos_critics4.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
+    "scripts/stack_demos_bc.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/reproduce_paper.toml": (
         PAPER_METHODS,
         tuple(range(6)),
@@ -147,6 +148,10 @@ def test_the_stack_screens_differ_from_the_stack_sweep_by_their_options_only() -
         for trial in expand(load_sweep_config(ROOT / "scripts/stack_demos_critics4.toml"))
     }
     assert critics == {seed: {**options, "n_critics": 4} for seed, options in demos.items()}
+    cloning = {
+        trial.seed: trial.options for trial in expand(load_sweep_config(ROOT / "scripts/stack_demos_bc.toml"))
+    }
+    assert cloning == {seed: {**options, "bc_weight": 0.4} for seed, options in demos.items()}
 
 
 def test_every_sweep_file_in_scripts_is_checked() -> None:
