@@ -151,7 +151,7 @@ def test_the_stack_screens_differ_from_the_stack_sweep_by_their_options_only() -
     cloning = {
         trial.seed: trial.options for trial in expand(load_sweep_config(ROOT / "scripts/stack_demos_bc.toml"))
     }
-    assert cloning == {seed: {**options, "bc_weight": 0.4} for seed, options in demos.items()}
+    assert cloning == {seed: {**options, "bc_weight": 1.0} for seed, options in demos.items()}
 
 
 def test_every_sweep_file_in_scripts_is_checked() -> None:
