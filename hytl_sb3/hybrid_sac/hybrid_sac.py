@@ -735,7 +735,7 @@ class HybridSAC(SAC):
                 n_prior = prior_batch_rows(self.replay_buffer, batch_size, self.prior_batch_fraction)
                 bc_loss, cloned = self._cloning_loss(
                     data.actions[:n_prior], features[:n_prior], log_pi_k[:n_prior], current_q[:, :n_prior],
-                    (pi_k * q_pi)[:n_prior].sum(1), q_pi,
+                    (pi_k * q_pi)[:n_prior].sum(1).detach(), q_pi,
                 )  # fmt: skip
                 actor_loss = actor_loss + bc_loss
                 logs["bc_loss"].append(bc_loss.detach())
