@@ -97,6 +97,7 @@ SWEEP_FILES = {
     "scripts/stack_demos.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos_critics4.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos_bc.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
+    "scripts/stack_demos_bc_critics4.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/reproduce_paper.toml": (
         PAPER_METHODS,
         tuple(range(6)),
@@ -152,6 +153,11 @@ def test_the_stack_screens_differ_from_the_stack_sweep_by_their_options_only() -
         trial.seed: trial.options for trial in expand(load_sweep_config(ROOT / "scripts/stack_demos_bc.toml"))
     }
     assert cloning == {seed: {**options, "bc_weight": 1.0} for seed, options in demos.items()}
+    both = {
+        trial.seed: trial.options
+        for trial in expand(load_sweep_config(ROOT / "scripts/stack_demos_bc_critics4.toml"))
+    }
+    assert both == {seed: {**options, "n_critics": 4} for seed, options in cloning.items()}
 
 
 def test_every_sweep_file_in_scripts_is_checked() -> None:
