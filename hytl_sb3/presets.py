@@ -15,13 +15,17 @@ Defaults are MAPLE's hyperparameters (its paper and code, :data:`MAPLE_HYPERPARA
 256×256 ReLU networks, learning rate 3e-5, batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive
 call, one gradient step per 3 low-level steps, 30k warm-up low-level steps, two auto-tuned
 temperatures with MAPLE's entropy schedule. A preset holds its method's fields and passes every
-other HybridSAC argument through unchanged (:class:`MethodPreset`). The waypoint presets add the guidance term with the weight of the task
-(:data:`WAYPOINT_SHAPING_WEIGHTS`).
+other HybridSAC argument through unchanged (:class:`MethodPreset`). How waypoints guide the
+learner is ``waypoint_guidance`` (``"none"``: the paper's equations, the waypoint an input only;
+``"potential"``: potential-based shaping; ``"released"``: HyTL's released-code term, which can
+be farmed); a shaping mode weighs its term with the task's weight
+(:data:`WAYPOINT_SHAPING_WEIGHTS`) unless ``waypoint_shaping_weight`` is set.
 
-A *profile* is a named set of learning fields applied on top of a preset (:data:`PROFILES`):
-``"paper"`` changes nothing (MAPLE's scale, for a GPU and days), ``"cpu"`` is the measured
-setting for a few CPU cores, with the fixes that make learning dependable across seeds, and
-``"cpu-maple"`` MAPLE's own update at that scale (``docs/learning/ablations.md``). Example::
+A *profile* is a named set of learning fields applied on top of a preset (:data:`PROFILES`),
+then its per-task values (:data:`PROFILE_TASK_FIELDS`, e.g. the entropy switch of each task):
+``"paper"`` is MAPLE's scale with the paper's guidance (for a GPU and days), ``"cpu"`` is the
+measured setting for a few CPU cores, with the fixes that make learning dependable across seeds,
+and ``"cpu-maple"`` MAPLE's own update at that scale (``docs/learning/ablations.md``). Example::
 
     import gymnasium, hytl_envs
     from hytl_sb3.presets import make_model
@@ -46,8 +50,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from hytl_sb3.hybrid_sac import HybridSAC
 from hytl_sb3.hybrid_sac.env_facts import EnvFacts, env_facts
 
-#: Weight of the waypoint guidance term per task id, from HyTL's released code; other tasks
-#: get :data:`DEFAULT_WAYPOINT_SHAPING_WEIGHT`.
+#: Weight of the waypoint guidance term per task id (``"potential"`` and ``"released"``
+#: guidance), from HyTL's released code; other tasks get :data:`DEFAULT_WAYPOINT_SHAPING_WEIGHT`.
 WAYPOINT_SHAPING_WEIGHTS: dict[str, float] = {
     "HyTL-Stack-v0": 10.0,
     "HyTL-NutAssembly-v0": 5.0,
@@ -123,9 +127,9 @@ class MethodPreset:
     :param planner_hidden_dim: GRU hidden width (64)
     :param planner_learning_rate: learning rate of the planner
     :param waypoint_shaping_weight: weight of the waypoint guidance term added to the reward
-        the learner sees (1 within ``way_dist`` of the current waypoint, else the decrease in
-        distance to it); ``None``: the task's weight in :data:`WAYPOINT_SHAPING_WEIGHTS` for
-        the waypoint presets, 0 for the others
+        the learner sees (``waypoint_guidance`` says which term); ``None``: the task's weight in
+        :data:`WAYPOINT_SHAPING_WEIGHTS` for the waypoint presets with a shaping guidance, 0
+        otherwise (:func:`waypoint_shaping_weight`)
     :param net_arch: hidden layers of actor networks and Q-networks
     :param n_critics: number of Q-networks
     :param policy_kwargs: further :class:`hytl_sb3.HybridSACPolicy` arguments
@@ -240,6 +244,11 @@ _CPU_SCALE: dict[str, Any] = {
 #:   a discrete entropy target of 0.25 ln K after the switch on every task (MAPLE: 0.5 ln K,
 #:   0.375 ln K on Peg Insertion), so that the training episodes' primitive choice is close to
 #:   the one the deterministic policy makes.
+#:
+#: Every profile uses the paper's waypoint guidance, ``"none"`` (HybridSAC's default; ``"cpu"``
+#: says so explicitly): the waypoint is an input of the policy and the critic and nothing is
+#: added to the reward (docs/learning/stack.md measures the alternatives). ``"paper"`` is empty,
+#: so :func:`make_model` applying it to a preset that already holds a profile changes nothing.
 PROFILES: dict[str, dict[str, Any]] = {
     "paper": {},
     "cpu-maple": dict(_CPU_SCALE),
@@ -252,14 +261,28 @@ PROFILES: dict[str, dict[str, Any]] = {
         "critic_layer_norm": True,
         "learning_rate_after_switch": 1e-4,
         "discrete_entropy_scales": (0.97, 0.25),
+        "waypoint_guidance": "none",
     },
 }
 
+#: Per task, the fields a profile sets differently from its own table (applied after it, before
+#: the caller's overrides), as the guidance weights are per task. ``"cpu"``: Stack's entropy
+#: switch comes later than Lift's 8,000 gradient steps, which on Stack ends the exploration of
+#: ``grasp`` before it has learned to aim (docs/learning/stack.md).
+PROFILE_TASK_FIELDS: dict[str, dict[str, dict[str, Any]]] = {
+    "cpu": {"HyTL-Stack-v0": {"entropy_switch_steps": 30_000}},
+}
 
-def get_preset(preset: str | MethodPreset, profile: str = "paper", **overrides: Any) -> MethodPreset:
+
+def get_preset(
+    preset: str | MethodPreset, profile: str = "paper", env_id: str | None = None, **overrides: Any
+) -> MethodPreset:
     """The preset of that name (or the given one), with a profile's fields, then ``overrides``.
 
     :param profile: a name of :data:`PROFILES`
+    :param env_id: the task the preset is for: the profile's values for it
+        (:data:`PROFILE_TASK_FIELDS`) apply, and the guidance weight is resolved
+        (:func:`waypoint_shaping_weight`), so that the preset records what the run uses
     :param overrides: method fields and HybridSAC arguments (:meth:`MethodPreset.with_fields`)
     :raises ValueError: unknown preset, profile or field, with the valid ones
     """
@@ -269,14 +292,24 @@ def get_preset(preset: str | MethodPreset, profile: str = "paper", **overrides: 
         preset = PRESETS[preset]
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid profiles: {', '.join(PROFILES)}")
-    return preset.with_fields({**PROFILES[profile], **overrides})
+    task_fields = PROFILE_TASK_FIELDS.get(profile, {}).get(env_id or "", {})
+    config = preset.with_fields({**PROFILES[profile], **task_fields, **overrides})
+    if env_id is None:
+        return config
+    return dataclasses.replace(config, waypoint_shaping_weight=waypoint_shaping_weight(config, env_id))
+
+
+def waypoint_guidance(config: MethodPreset) -> str:
+    """The guidance mode of a preset (HybridSAC's default, ``"none"``, if it sets none)."""
+    return str(config.hyperparameters.get("waypoint_guidance", "none"))
 
 
 def waypoint_shaping_weight(config: MethodPreset, env_id: str | None) -> float:
-    """The guidance weight a preset uses on a task (``config.waypoint_shaping_weight`` if set)."""
+    """The guidance weight a preset uses on a task (``config.waypoint_shaping_weight`` if set):
+    0 without waypoints or with ``"none"`` guidance, else the task's weight."""
     if config.waypoint_shaping_weight is not None:
         return float(config.waypoint_shaping_weight)
-    if not config.use_waypoints:
+    if not config.use_waypoints or waypoint_guidance(config) == "none":
         return 0.0
     return WAYPOINT_SHAPING_WEIGHTS.get(env_id or "", DEFAULT_WAYPOINT_SHAPING_WEIGHT)
 
@@ -352,6 +385,7 @@ __all__ = [
     "MAPLE_HYPERPARAMETERS",
     "PRESETS",
     "PROFILES",
+    "PROFILE_TASK_FIELDS",
     "WAYPOINT_SHAPING_WEIGHTS",
     "EnvFacts",
     "MethodPreset",
@@ -360,5 +394,6 @@ __all__ = [
     "get_preset",
     "hyperparameter_types",
     "make_model",
+    "waypoint_guidance",
     "waypoint_shaping_weight",
 ]

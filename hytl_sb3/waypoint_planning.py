@@ -101,6 +101,11 @@ class WaypointPlanner(nn.Module):
 class WaypointGuidance:
     """Each env's waypoint sequence and the index of its current waypoint.
 
+    A waypoint is earned by a call that brings the end effector within ``way_dist`` of it:
+    :meth:`advance` moves on by at most one waypoint per call, and a new plan starts at its first
+    waypoint whatever the start position (the first waypoint of a plan sampled near ``w_0`` would
+    otherwise count as reached at reset, and several close waypoints in one call).
+
     :param plans: ``(n_envs, n_waypoints, 3)`` waypoints ``w_1..w_n``
     :param way_dist: distance (m) at which a waypoint counts as reached
     """
@@ -112,23 +117,34 @@ class WaypointGuidance:
         #: Per env, whether the end effector has come within ``way_dist`` of the last waypoint.
         self.completed = np.zeros(len(self.plans), dtype=bool)
 
+    @property
+    def n_waypoints(self) -> int:
+        return int(self.plans.shape[1])
+
     def current(self) -> np.ndarray:
         """``(n_envs, 3)`` current waypoint of every env."""
         return self.plans[np.arange(len(self.plans)), self.index]
 
+    def reached(self) -> np.ndarray:
+        """``(n_envs,)`` number of waypoints reached so far (``n_waypoints`` once completed)."""
+        return self.index + self.completed
+
+    def progress(self) -> np.ndarray:
+        """``(n_envs, 1)`` share of the plan reached, in ``[0, 1]`` (the ``waypoint_progress`` input)."""
+        return (self.reached() / self.n_waypoints).astype(np.float32)[:, None]
+
+    def distance(self, eef: np.ndarray) -> np.ndarray:
+        """``(n_envs,)`` distance of each end effector to its current waypoint."""
+        return np.linalg.norm(np.asarray(eef, dtype=np.float32) - self.current(), axis=1)
+
     def advance(self, eef: np.ndarray) -> None:
-        """Move on past every waypoint the end effector is within ``way_dist`` of (the last one stays)."""
-        last = self.plans.shape[1] - 1
-        for env_index in range(len(self.plans)):
-            while (
-                self.index[env_index] < last
-                and np.linalg.norm(eef[env_index] - self.plans[env_index, self.index[env_index]])
-                < self.way_dist
-            ):
-                self.index[env_index] += 1
-            if self.index[env_index] == last and not self.completed[env_index]:
-                distance = np.linalg.norm(eef[env_index] - self.plans[env_index, last])
-                self.completed[env_index] = distance < self.way_dist
+        """After a call: move on by one waypoint where the end effector is within ``way_dist`` of
+        the current one (the last one stays current and is marked completed)."""
+        within = self.distance(eef) < self.way_dist
+        last = self.n_waypoints - 1
+        moving_on = within & (self.index < last)
+        self.completed |= within & (self.index == last)
+        self.index[moving_on] += 1
 
     def restart(self, env_index: int, plan: np.ndarray) -> None:
         """Give env ``env_index`` a new sequence, starting at its first waypoint."""

@@ -29,8 +29,12 @@ from hytl_sb3.hybrid_sac.buffers import (
 from hytl_sb3.hybrid_sac.env_facts import env_facts, task_discrete_entropy_scales
 from hytl_sb3.hybrid_sac.policies import HybridActor, HybridCritic, HybridSACPolicy, MultiInputPolicy
 from hytl_sb3.hybrid_sac.waypoint_inference import WaypointInference
-from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, with_waypoint
-from hytl_sb3.task_representation import WAYPOINT_DIM, WAYPOINT_KEY
+from hytl_sb3.hybrid_sac.waypoint_rollout import (
+    GuidanceMode,
+    WaypointRollout,
+    check_guidance,
+)
+from hytl_sb3.task_representation import WAYPOINT_DIM, WAYPOINT_KEY, WAYPOINT_PROGRESS_KEY
 
 SelfHybridSAC = TypeVar("SelfHybridSAC", bound="HybridSAC")
 
@@ -163,9 +167,13 @@ class HybridSAC(SAC):
     :param eef_key: observation key holding the end-effector position
     :param eef_slice: ``(start, stop)`` of the end-effector position in that key; ``None``: the
         HyTL envs' layout, :data:`hytl_envs.env.EEF_POS`
-    :param waypoint_shaping_weight: weight of HyTL's released-code shaping ``ctrl_r`` added to the
-        stored reward (1 within ``way_dist``, else the decrease in distance); 0 = off (paper)
-    :param waypoint_bonus_once: pay the shaping's 1 once per waypoint, on arrival, and nothing
+    :param waypoint_guidance: how waypoints guide the learner besides being an input
+        (:mod:`~hytl_sb3.hybrid_sac.waypoint_rollout`): ``"none"`` (the paper's equations: no
+        term added to the reward), ``"potential"`` (potential-based shaping ``w · (γ Φ(s') −
+        Φ(s))``, which cannot change the optimal policy; the share of the plan reached becomes
+        an input) or ``"released"`` (HyTL's released-code ``w · ctrl_r``, which can be farmed)
+    :param waypoint_shaping_weight: the weight ``w`` of that term (ignored by ``"none"``)
+    :param waypoint_bonus_once: ``"released"`` only: pay the shaping's 1 once per waypoint, on arrival, and nothing
         after the last one is reached; ``False`` (released code): on every call within
         ``way_dist``, so a policy that stays at the last waypoint collects it on every call
         (docs/learning/stack.md)
@@ -252,6 +260,7 @@ class HybridSAC(SAC):
         way_dist: float = 0.1,
         eef_key: str = "state",
         eef_slice: tuple[int, int] | None = None,
+        waypoint_guidance: GuidanceMode = "none",
         waypoint_shaping_weight: float = 0.0,
         waypoint_bonus_once: bool = False,
         planner_baseline_window: int = 100,
@@ -318,6 +327,8 @@ class HybridSAC(SAC):
         self.way_dist = way_dist
         self.eef_key = eef_key
         self.eef_slice = (EEF_POS.start, EEF_POS.stop) if eef_slice is None else tuple(eef_slice)
+        check_guidance(waypoint_guidance, waypoint_shaping_weight)
+        self.waypoint_guidance = waypoint_guidance
         self.waypoint_shaping_weight = waypoint_shaping_weight
         self.waypoint_bonus_once = waypoint_bonus_once
         self.planner_baseline_window = planner_baseline_window
@@ -369,12 +380,10 @@ class HybridSAC(SAC):
         assert isinstance(self.observation_space, spaces.Dict)
         if not self.use_waypoints:
             return self.observation_space
-        return spaces.Dict(
-            {
-                **self.observation_space.spaces,
-                WAYPOINT_KEY: spaces.Box(-np.inf, np.inf, (WAYPOINT_DIM,), np.float32),
-            }
-        )
+        extra = {WAYPOINT_KEY: spaces.Box(-np.inf, np.inf, (WAYPOINT_DIM,), np.float32)}
+        if self.waypoint_guidance == "potential":
+            extra[WAYPOINT_PROGRESS_KEY] = spaces.Box(0.0, 1.0, (1,), np.float32)
+        return spaces.Dict({**self.observation_space.spaces, **extra})
 
     def _setup_model(self) -> None:
         # OffPolicyAlgorithm._setup_model, with the waypoint-augmented space for policy and buffer
@@ -435,19 +444,27 @@ class HybridSAC(SAC):
         self.ent_coef_optimizer = th.optim.Adam(
             [self.log_ent_coef_discrete, self.log_ent_coef_continuous], lr=self._ent_coef_lr()
         )
+        self._q_names: list[tuple[int, str]] | None = None
         self._waypoint_rollout: WaypointRollout | None = None
         if self.use_waypoints:
-            self._waypoint_rollout = WaypointRollout(
-                self.n_envs,
-                list(self.observation_space.spaces),
-                self.eef_key,
-                self.eef_slice,
-                self.way_dist,
-                self.waypoint_shaping_weight,
-                self.planner_baseline_window,
-                self._stats_window_size,
-                bonus_once=self.waypoint_bonus_once,
-            )
+            self._waypoint_rollout = self.waypoint_rollout(self.n_envs, self._stats_window_size)
+
+    def waypoint_rollout(self, n_envs: int, stats_window: int) -> WaypointRollout:
+        """A :class:`WaypointRollout` with this model's guidance, for ``n_envs`` envs."""
+        assert isinstance(self.observation_space, spaces.Dict)
+        return WaypointRollout(
+            n_envs,
+            list(self.observation_space.spaces),
+            self.eef_key,
+            self.eef_slice,
+            self.way_dist,
+            self.waypoint_shaping_weight,
+            self.planner_baseline_window,
+            stats_window,
+            bonus_once=self.waypoint_bonus_once,
+            guidance=self.waypoint_guidance,
+            gamma=self.gamma,
+        )
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -558,7 +575,12 @@ class HybridSAC(SAC):
     def _inference(self) -> WaypointInference:
         assert isinstance(self.observation_space, spaces.Dict)
         return WaypointInference(
-            self.policy, self.observation_space, self.eef_key, self.eef_slice, self.way_dist
+            self.policy,
+            self.observation_space,
+            self.eef_key,
+            self.eef_slice,
+            self.way_dist,
+            progress_input=self.waypoint_guidance == "potential",
         )
 
     def _sample_action(
@@ -575,7 +597,7 @@ class HybridSAC(SAC):
             observation = self._last_obs
             assert isinstance(observation, dict)
             if self._waypoint_rollout is not None:
-                observation = with_waypoint(observation, self._waypoint_rollout.current())
+                observation = self._waypoint_rollout.policy_observation(observation)
             action, _ = self.policy.predict(observation, deterministic=False)
         if action_noise is not None:
             action = np.clip(action + action_noise(), -1, 1)
@@ -604,12 +626,19 @@ class HybridSAC(SAC):
             if done and infos[env_index].get("terminal_observation") is not None:
                 for key in next_obs:
                     next_obs[key][env_index] = infos[env_index]["terminal_observation"][key]
-        waypoint, next_waypoint, stored_reward = rollout.transition(
-            self._last_obs, next_obs, new_obs, reward, dones, self._inference().sample
+        # SB3's VecEnvs mark a time limit in the info; any other end of an episode is terminal.
+        terminated = np.array(
+            [
+                bool(done) and not info.get("TimeLimit.truncated", False)
+                for done, info in zip(dones, infos, strict=True)
+            ]
+        )
+        observation, next_observation, stored_reward = rollout.transition(
+            self._last_obs, next_obs, new_obs, reward, dones, self._inference().sample, terminated
         )
         replay_buffer.add(
-            with_waypoint(self._last_obs, waypoint),  # type: ignore[arg-type]
-            with_waypoint(next_obs, next_waypoint),  # type: ignore[arg-type]
+            observation,  # type: ignore[arg-type]
+            next_observation,  # type: ignore[arg-type]
             buffer_action,
             stored_reward,
             dones,
@@ -649,6 +678,9 @@ class HybridSAC(SAC):
         all_primitives = th.eye(num_primitives, device=self.device)
         logs: dict[str, list[th.Tensor]] = collections.defaultdict(list)
         uniform_weights = self.actor.allowed_mask / self.actor.allowed_mask.sum()
+        if self._q_names is None:  # read once: env_facts asks every env of a VecEnv
+            self._q_names = self._allowed_primitive_names()
+        q_names = self._q_names
 
         for gradient_step in range(gradient_steps):
             target_discrete, target_continuous = self.target_entropies()
@@ -776,6 +808,10 @@ class HybridSAC(SAC):
             logs["entropy_discrete"].append(-neg_entropy_discrete.mean())
             logs["entropy_continuous"].append(-neg_entropy_continuous.mean())
             logs["q_value"].append(current_q.detach().mean())
+            # Each allowed primitive's value at the policy's parameters (which one the choice prefers).
+            policy_q = q_pi.detach().mean(dim=0)
+            for index, name in q_names:
+                logs[f"q_{name}"].append(policy_q[index])
 
         self._n_updates += gradient_steps
         rollout = self._waypoint_rollout
@@ -792,6 +828,12 @@ class HybridSAC(SAC):
             assert rollout is not None
             self.logger.record("train/planner_loss", planner_loss)
             self.logger.record("train/planner_return_baseline", rollout.return_baseline)
+
+    def _allowed_primitive_names(self) -> list[tuple[int, str]]:
+        """``(index, name)`` of each allowed primitive (``primitive<k>`` where the env has no names)."""
+        names = env_facts(self.env).primitive_names if self.env is not None else ()
+        allowed = np.flatnonzero(self.actor.allowed_mask.cpu().numpy())
+        return [(int(k), names[k] if k < len(names) else f"primitive{k}") for k in allowed]
 
     def _cloning_loss(
         self,

@@ -3,9 +3,10 @@
 HyTL's policy sees the current waypoint of a sequence planned from the episode's first
 observation. At predict time there is no rollout to keep the sequences, so
 :class:`WaypointInference` carries them in the ``state`` of SB3's ``predict``, as a recurrent
-policy carries its hidden state: ``(plans, index)``, a new plan for every env whose
-``episode_start`` is set, and guidance advanced past the waypoints the end effector has
-reached. :class:`hytl_sb3.HybridSAC` builds one with its policy and answers ``predict``,
+policy carries its hidden state: ``(plans, index, completed)``, a new plan for every env whose
+``episode_start`` is set (its first waypoint current, never reached at reset), and otherwise
+guidance moved on by one waypoint where the last call brought the end effector within
+``way_dist`` of the current one, as in training. :class:`hytl_sb3.HybridSAC` builds one with its policy and answers ``predict``,
 ``waypoint_observation`` and ``plan_waypoints`` with it; the training envs' plans are
 :class:`~hytl_sb3.hybrid_sac.waypoint_rollout.WaypointRollout`'s.
 """
@@ -23,8 +24,9 @@ from hytl_sb3.hybrid_sac.policies import HybridSACPolicy
 from hytl_sb3.hybrid_sac.waypoint_rollout import end_effector_positions, with_waypoint
 from hytl_sb3.waypoint_planning import WaypointGuidance
 
-#: ``(plans (n, n_waypoints, 3), index (n,))``: the state :meth:`WaypointInference.predict` returns.
-WaypointState = tuple[np.ndarray, np.ndarray]
+#: ``(plans (n, n_waypoints, 3), index (n,), completed (n,))``: the state
+#: :meth:`WaypointInference.predict` returns.
+WaypointState = tuple[np.ndarray, ...]
 
 
 class WaypointInference:
@@ -35,6 +37,8 @@ class WaypointInference:
     :param eef_key: observation key holding the end-effector position
     :param eef_slice: ``(start, stop)`` of the end-effector position in that key
     :param way_dist: distance (m) at which guidance moves on to the next waypoint
+    :param progress_input: add the share of the plan reached to the observation
+        (``"potential"`` guidance)
     """
 
     def __init__(
@@ -44,7 +48,9 @@ class WaypointInference:
         eef_key: str,
         eef_slice: Sequence[int],
         way_dist: float,
+        progress_input: bool = False,
     ) -> None:
+        self.progress_input = progress_input
         self.policy = policy
         self.observation_space = observation_space
         self.eef_key = eef_key
@@ -121,12 +127,19 @@ class WaypointInference:
         else:
             guidance = WaypointGuidance(state[0], self.way_dist)
             guidance.index = np.array(state[1], dtype=np.int64)
+            if len(state) > 2:
+                guidance.completed = np.array(state[2], dtype=bool)
             starting = (
                 np.ones(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
             )
+            # The previous call's outcome moves the continuing envs on; new episodes start afresh.
+            before = (guidance.index.copy(), guidance.completed.copy())
+            guidance.advance(end_effector_positions(batch, self.eef_key, self.eef_slice))
+            guidance.index[starting], guidance.completed[starting] = before[0][starting], before[1][starting]
             if starting.any():
                 new_plans = self.plan(batch, deterministic)[0]
                 for env_index in np.flatnonzero(starting):
                     guidance.restart(env_index, new_plans[env_index])
-        guidance.advance(end_effector_positions(batch, self.eef_key, self.eef_slice))
-        return with_waypoint(batch, guidance.current()), (guidance.plans, guidance.index.copy())
+        progress = guidance.progress() if self.progress_input else None
+        next_state = (guidance.plans, guidance.index.copy(), guidance.completed.copy())
+        return with_waypoint(batch, guidance.current(), progress), next_state

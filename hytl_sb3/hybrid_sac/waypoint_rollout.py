@@ -2,9 +2,25 @@
 
 HyTL plans one waypoint sequence per episode from its first observation. While SB3 collects
 rollouts, :class:`WaypointRollout` keeps every training env's sequence and current waypoint
-(:class:`hytl_sb3.waypoint_planning.WaypointGuidance`), adds the guidance term to the reward
-the learner stores, records each episode's first observation, plan and return ``R̃``, and,
-once episodes have finished, takes the planner's REINFORCE step on them.
+(:class:`hytl_sb3.waypoint_planning.WaypointGuidance`), adds the guidance term of the chosen
+:data:`GUIDANCE_MODES` to the reward the learner stores, records each episode's first
+observation, plan and task return ``R̃``, and, once episodes have finished, takes the planner's
+REINFORCE step on them. The guidance modes (``docs/learning/stack.md`` has the measurements):
+
+* ``"none"``: the paper's equations. The waypoint is an input of ``π_k``, ``π_p`` and ``Q``;
+  nothing is added to the reward.
+* ``"potential"``: ``F = w · (γ Φ(s') − Φ(s))`` with ``Φ = way_dist · (waypoints reached) −
+  (distance to the current waypoint)`` (0 after a terminal state), Ng, Harada & Russell's
+  (1999) potential-based shaping: it cannot change which policy is optimal, and no behaviour
+  collects more of it than the telescoped ``γ^T Φ(s_T) − Φ(s_0)``. The share of the plan reached
+  is then an input too (``"waypoint_progress"``), so that ``Φ`` is a function of what the
+  critic sees.
+* ``"released"``: HyTL's released code, ``w · ctrl_r`` with ``ctrl_r`` 1 within ``way_dist`` of
+  the current waypoint, else the decrease in distance to it. It is *not* a potential difference
+  and can be farmed (the 1 is paid on every call spent at the last waypoint): kept to reproduce
+  that code.
+
+The planner's return ``R̃`` is the task's reward alone in every mode, never the guidance term.
 :class:`hytl_sb3.HybridSAC` owns one and calls it from SB3's hooks (``_setup_learn``,
 ``_store_transition``, ``train``, ``dump_logs``).
 """
@@ -12,19 +28,35 @@ once episodes have finished, takes the planner's REINFORCE step on them.
 from __future__ import annotations
 
 import collections
+import typing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.logger import Logger
 
 from hytl_sb3.hybrid_sac.policies import HybridSACPolicy
-from hytl_sb3.task_representation import WAYPOINT_KEY
+from hytl_sb3.task_representation import WAYPOINT_KEY, WAYPOINT_PROGRESS_KEY
 from hytl_sb3.waypoint_planning import WaypointGuidance
 
 #: Samples ``(n, n_waypoints, 3)`` waypoint sequences from ``n`` (vectorised) observations.
 Planner = Callable[[dict[str, np.ndarray]], np.ndarray]
+
+#: How waypoints guide the learner (see the module doc).
+GuidanceMode = Literal["none", "potential", "released"]
+GUIDANCE_MODES: tuple[str, ...] = typing.get_args(GuidanceMode)
+
+
+def check_guidance(mode: str, weight: float) -> None:
+    """Raise a ``ValueError`` naming the valid modes, or for a weight that is not finite and >= 0."""
+    if mode not in GUIDANCE_MODES:
+        raise ValueError(
+            f"waypoint_guidance must be one of {', '.join(map(repr, GUIDANCE_MODES))}, got {mode!r}"
+        )
+    if not (np.isfinite(weight) and weight >= 0):
+        raise ValueError(f"waypoint_shaping_weight must be a finite number >= 0, got {weight}")
 
 
 def end_effector_positions(
@@ -35,9 +67,22 @@ def end_effector_positions(
     return np.asarray(observation[eef_key], dtype=np.float32)[:, start:stop]
 
 
-def with_waypoint(observation: dict[str, np.ndarray], waypoint: np.ndarray) -> dict[str, np.ndarray]:
-    """The observation with its current waypoint under :data:`WAYPOINT_KEY`."""
-    return {**observation, WAYPOINT_KEY: waypoint.astype(np.float32)}
+def with_waypoint(
+    observation: dict[str, np.ndarray], waypoint: np.ndarray, progress: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
+    """The observation with its current waypoint under :data:`WAYPOINT_KEY` (and the share of the
+    plan reached under :data:`WAYPOINT_PROGRESS_KEY` when given)."""
+    extended = {**observation, WAYPOINT_KEY: waypoint.astype(np.float32)}
+    if progress is not None:
+        extended[WAYPOINT_PROGRESS_KEY] = progress.astype(np.float32)
+    return extended
+
+
+def waypoint_potential(guidance: WaypointGuidance, eef: np.ndarray) -> np.ndarray:
+    """``Φ = way_dist · (waypoints reached) − (distance to the current waypoint)`` per env; the
+    distance term is 0 once the plan is completed."""
+    distance = np.where(guidance.completed, 0.0, guidance.distance(eef))
+    return guidance.way_dist * guidance.reached() - distance
 
 
 @dataclass
@@ -47,7 +92,7 @@ class PlannedEpisode:
     :param observation: the episode's first observation (the env's keys)
     :param start: ``w_0``, the end-effector position in it
     :param waypoints: ``(n_waypoints, 3)`` sampled waypoints ``w_1..w_n``
-    :param episode_return: ``R̃``, the sum of the rewards the learner stored
+    :param episode_return: ``R̃``, the sum of the task's rewards (the env's, without guidance)
     :param reached: index of the current waypoint when the episode ended
     """
 
@@ -66,12 +111,14 @@ class WaypointRollout:
     :param eef_key: observation key holding the end-effector position
     :param eef_slice: ``(start, stop)`` of the end-effector position in that key
     :param way_dist: distance (m) at which guidance moves on to the next waypoint
-    :param shaping_weight: weight of the guidance term ``ctrl_r`` added to the stored reward
-        (0: off)
-    :param bonus_once: pay the 1 of ``ctrl_r`` once per waypoint, on the call that reaches it,
-        and nothing once the last one is reached (``False``: HyTL's released code, 1 on every
-        call within ``way_dist`` of the current waypoint, so also on every call spent at the
-        last one)
+    :param shaping_weight: weight ``w`` of the guidance term added to the stored reward
+        (ignored by ``"none"``)
+    :param guidance: one of :data:`GUIDANCE_MODES` (see the module doc)
+    :param gamma: discount of the potential-based term (the learner's, per primitive call)
+    :param bonus_once: ``"released"`` only: pay the 1 of ``ctrl_r`` once per waypoint, on the
+        call that reaches it, and nothing once the last one is reached (``False``: HyTL's
+        released code, 1 on every call within ``way_dist`` of the current waypoint, so also on
+        every call spent at the last one)
     :param baseline_window: finished episodes averaged for the REINFORCE baseline
     :param stats_window: episodes averaged in the ``rollout/r_way`` statistic
     """
@@ -87,14 +134,19 @@ class WaypointRollout:
         baseline_window: int,
         stats_window: int,
         bonus_once: bool = False,
+        guidance: str = "released",
+        gamma: float = 0.99,
     ) -> None:
+        check_guidance(guidance, shaping_weight)
         self.observation_keys = tuple(observation_keys)
+        self.mode = guidance
+        self.gamma = gamma
         self.eef_key = eef_key
         self.eef_slice = tuple(eef_slice)
         self.way_dist = way_dist
         self.shaping_weight = shaping_weight
         self.bonus_once = bonus_once
-        self.guidance: WaypointGuidance | None = None
+        self.guidance: WaypointGuidance | None = None  # the envs' plans (not the mode)
         #: The running episode of every env, and the finished ones not yet trained on.
         self.episodes: list[PlannedEpisode] = []
         self.finished: list[PlannedEpisode] = []
@@ -118,6 +170,17 @@ class WaypointRollout:
         assert self.guidance is not None, "call start() first"
         return self.guidance.current()
 
+    @property
+    def progress_input(self) -> bool:
+        """Whether the policy sees the share of the plan reached (``"potential"`` guidance)."""
+        return self.mode == "potential"
+
+    def policy_observation(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The training envs' observation with their current waypoint (and progress)."""
+        assert self.guidance is not None, "call start() first"
+        progress = self.guidance.progress() if self.progress_input else None
+        return with_waypoint(observation, self.guidance.current(), progress)
+
     def episode(self, observation: dict[str, np.ndarray], env_index: int, plan: np.ndarray) -> PlannedEpisode:
         """The planner's record of an episode starting at env ``env_index``'s ``observation``."""
         return PlannedEpisode(
@@ -128,8 +191,7 @@ class WaypointRollout:
 
     def start(self, observation: dict[str, np.ndarray], plans: np.ndarray) -> None:
         """Give every training env its plan for the episode its ``observation`` starts."""
-        self.guidance = WaypointGuidance(plans, self.way_dist)
-        self.guidance.advance(self.eef(observation))
+        self.guidance = WaypointGuidance(plans, self.way_dist)  # no waypoint is reached at reset
         self.episodes = [
             self.episode(observation, env_index, plans[env_index]) for env_index in range(len(plans))
         ]
@@ -143,7 +205,8 @@ class WaypointRollout:
         reward: np.ndarray,
         dones: np.ndarray,
         plan: Planner,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        terminated: np.ndarray | None = None,
+    ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray]:
         """Account for one step of the training envs; envs whose episode ended get a new plan.
 
         :param observation: the observation the action was taken in
@@ -152,15 +215,19 @@ class WaypointRollout:
         :param reward: the envs' rewards
         :param dones: which episodes ended
         :param plan: samples the plans of the new episodes
-        :return: the waypoints of ``observation`` and of ``next_observation``, and the reward
-            to store (the env's reward plus the guidance term)
+        :param terminated: which episodes ended in a terminal state (not a time limit), where
+            the potential is 0; ``None``: none
+        :return: ``observation`` and ``next_observation`` as the policy sees them (with their
+            waypoints), and the reward to store (the env's reward plus the guidance term)
         """
         assert self.guidance is not None, "call start() first"
         guidance = self.guidance
+        policy_observation = self.policy_observation(observation)
         waypoint = guidance.current()
         eef_before, eef_after = self.eef(observation), self.eef(next_observation)
         r_way = np.zeros(len(dones), dtype=np.float32)
-        if self.shaping_weight:
+        potential_before = waypoint_potential(guidance, eef_before) if self.mode == "potential" else None
+        if self.mode == "released" and self.shaping_weight:
             # The guidance term of HyTL's released code: 1 within way_dist of the current
             # waypoint (guidance then moves on), else the decrease in distance to it.
             distance_before = np.linalg.norm(eef_before - waypoint, axis=1)
@@ -171,15 +238,23 @@ class WaypointRollout:
                 # the 1 is paid on arrival only; at the last waypoint, on its first arrival.
                 ctrl_r = np.where(guidance.completed, 0.0, ctrl_r)
             r_way = (self.shaping_weight * ctrl_r).astype(np.float32)
-        stored_reward = np.array(reward, dtype=np.float32) + r_way
+        guidance.advance(eef_after)  # waypoint of next_observation (also of terminal observations)
+        if potential_before is not None and self.shaping_weight:
+            potential_after = waypoint_potential(guidance, eef_after)
+            if terminated is not None:
+                potential_after = np.where(terminated, 0.0, potential_after)
+            r_way = (self.shaping_weight * (self.gamma * potential_after - potential_before)).astype(
+                np.float32
+            )
+        task_reward = np.array(reward, dtype=np.float32)
+        stored_reward = task_reward + r_way
         self._episode_r_way = self._episode_r_way + r_way
         for env_index in np.flatnonzero(dones):
             self._r_way_buffer.append(float(self._episode_r_way[env_index]))
             self._episode_r_way[env_index] = 0.0
-        guidance.advance(eef_after)  # waypoint of next_observation (also of terminal observations)
-        next_waypoint = guidance.current()
+        next_policy_observation = self.policy_observation(next_observation)
         for env_index, episode in enumerate(self.episodes):
-            episode.episode_return += float(stored_reward[env_index])  # R̃: the reward the learner sees
+            episode.episode_return += float(task_reward[env_index])  # R̃: the task's reward, no guidance
         if dones.any():
             new_plans = plan(new_observation)
             for env_index in np.flatnonzero(dones):
@@ -187,9 +262,8 @@ class WaypointRollout:
                 self.finished.append(self.episodes[env_index])
                 guidance.restart(env_index, new_plans[env_index])
                 self.episodes[env_index] = self.episode(new_observation, env_index, new_plans[env_index])
-            guidance.advance(self.eef(new_observation))
             self.last_waypoints = guidance.plans.copy()
-        return waypoint, next_waypoint, stored_reward
+        return policy_observation, next_policy_observation, stored_reward
 
     def statistics(self) -> dict[str, list[float]]:
         """The windows that outlive an episode: the REINFORCE baseline's returns and the logged

@@ -34,7 +34,10 @@ class LowLevelStepCounter(BaseCallback):
 
     It also logs ``rollout/calls_<primitive>``: the share of the last :attr:`PRIMITIVE_WINDOW`
     training calls that chose each primitive seen so far (``info["primitive"]``), so that a
-    policy collapsing onto one or two primitives shows in the training logs.
+    policy collapsing onto one or two primitives shows in the training logs, and
+    ``rollout/<primitive>_hits`` (e.g. ``rollout/grasp_hits``): the share of the last
+    :attr:`HIT_WINDOW` calls of each primitive with an affordance (reach, grasp, push) whose
+    target scored affordance 1 (``info["affordance"]``), i.e. whether it learned to aim.
 
     :param budget: low-level steps to train for (``None``: no limit)
     :param counters: counters restored from a checkpoint
@@ -42,6 +45,10 @@ class LowLevelStepCounter(BaseCallback):
 
     #: Training calls over which ``rollout/calls_<primitive>`` is taken.
     PRIMITIVE_WINDOW = 1000
+    #: Calls of one primitive over which ``rollout/<primitive>_hits`` is taken.
+    HIT_WINDOW = 200
+    #: Primitives whose affordance always scores 1 (nothing to hit).
+    NO_AFFORDANCE = ("atomic", "release")
 
     def __init__(self, budget: int | None = None, counters: dict[str, Any] | None = None) -> None:
         super().__init__()
@@ -53,6 +60,10 @@ class LowLevelStepCounter(BaseCallback):
         # per primitive, its calls in the window, kept up to date on every call (not recounted)
         self._primitive_counts = Counter(dict.fromkeys(self.recent_primitives, 0))  # in order of first use
         self._primitive_counts.update(self.recent_primitives)
+        self.recent_hits: dict[str, deque[bool]] = {
+            name: deque(hits, maxlen=self.HIT_WINDOW)
+            for name, hits in counters.get("recent_hits", {}).items()
+        }
         self.low_level_steps = int(counters.get("low_level_steps", 0))
         self.primitive_calls = int(counters.get("primitive_calls", 0))
         self.episodes = int(counters.get("episodes", 0))
@@ -71,6 +82,7 @@ class LowLevelStepCounter(BaseCallback):
             "recent_successes": list(self.recent_successes),
             "recent_lengths": list(self.recent_lengths),
             "recent_primitives": list(self.recent_primitives),
+            "recent_hits": {name: list(hits) for name, hits in self.recent_hits.items()},
         }
 
     def primitive_shares(self) -> dict[str, float]:
@@ -102,6 +114,9 @@ class LowLevelStepCounter(BaseCallback):
                 name = str(info["primitive"])
                 self.recent_primitives.append(name)
                 self._primitive_counts[name] += 1
+                if name not in self.NO_AFFORDANCE and "affordance" in info:
+                    hits = self.recent_hits.setdefault(name, deque(maxlen=self.HIT_WINDOW))
+                    hits.append(bool(info["affordance"] >= 1.0))
             if done:
                 self.episodes += 1
                 self.recent_successes.append(bool(info.get("is_success", False)))
@@ -115,6 +130,8 @@ class LowLevelStepCounter(BaseCallback):
             self.logger.record("rollout/ep_low_level_steps_mean", self._mean_length)
         for name, share in self.primitive_shares().items():
             self.logger.record(f"rollout/calls_{name}", share)
+        for name, hits in self.recent_hits.items():
+            self.logger.record(f"rollout/{name}_hits", float(np.mean(hits)))
         return self.budget is None or self.low_level_steps < self.budget
 
 

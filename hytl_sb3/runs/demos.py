@@ -22,7 +22,6 @@ import numpy as np
 
 from hytl_envs.scripted import make_policy
 from hytl_sb3.hybrid_sac import HybridSAC
-from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout, with_waypoint
 
 #: Seeds of the demonstration episodes: ``DEMO_FIRST_SEED + i``, apart from the training seeds.
 DEMO_FIRST_SEED = 10_000
@@ -66,17 +65,7 @@ def scripted_transitions(
         return model.plan_waypoints(first_observations)[0]
 
     if model.use_waypoints:
-        rollout = WaypointRollout(
-            1,
-            list(model.observation_space.spaces),
-            model.eef_key,
-            model.eef_slice,
-            model.way_dist,
-            model.waypoint_shaping_weight,
-            model.planner_baseline_window,
-            1,
-            bonus_once=model.waypoint_bonus_once,
-        )
+        rollout = model.waypoint_rollout(n_envs=1, stats_window=1)
         start = _vectorised(observation)
         rollout.start(start, plan(start))
     allowed = None if model.allowed_primitives is None else set(model.allowed_primitives)
@@ -94,10 +83,9 @@ def scripted_transitions(
         stored_reward = np.array([reward], dtype=np.float32)
         done = np.array([terminated or truncated])
         if rollout is not None:
-            waypoint, next_waypoint, stored_reward = rollout.transition(
-                obs, next_obs, next_obs, stored_reward, np.array([False]), plan
+            obs, next_obs, stored_reward = rollout.transition(
+                obs, next_obs, next_obs, stored_reward, np.array([False]), plan, np.array([terminated])
             )
-            obs, next_obs = with_waypoint(obs, waypoint), with_waypoint(next_obs, next_waypoint)
         transitions.append(
             {
                 "obs": obs,

@@ -147,5 +147,5 @@ def evaluate(
 
 
 def _is_waypoint_state(state: object) -> bool:
-    """HybridSAC with waypoints returns ``(plans (n, W, 3), index)`` as its predict state."""
-    return isinstance(state, tuple) and len(state) == 2 and np.ndim(state[0]) == 3
+    """HybridSAC with waypoints returns ``(plans (n, W, 3), index, completed)`` as its predict state."""
+    return isinstance(state, tuple) and len(state) == 3 and np.ndim(state[0]) == 3

@@ -25,8 +25,9 @@ from hytl_sb3.runs.folder import RunError
 RESERVED_PRESET_FIELDS = ("seed", "tensorboard_log", "verbose")
 #: ``config.json``'s ``preset_version``: 2 records the preset as :meth:`MethodPreset.fields`
 #: writes it; a run without it (version 1) recorded MAPLE's discrete entropy scales where it
-#: meant the task's own.
-PRESET_VERSION = 2
+#: meant the task's own; 3 records ``waypoint_guidance`` and the resolved guidance weight. A run
+#: of an earlier version that planned waypoints was guided by the released code's term.
+PRESET_VERSION = 3
 #: Packages whose versions are saved with every run.
 VERSIONED_PACKAGES = (
     "hytl",
@@ -168,7 +169,8 @@ class RunOptions:
         if reserved:
             raise RunError(f"preset field(s) {reserved} are set by the run itself")
         try:
-            preset = with_overrides(get_preset(check_preset(self.algo), self.profile), overrides)
+            checked = check_values(preset_field_types(), overrides, "the preset")
+            preset = get_preset(check_preset(self.algo), self.profile, self.env, **checked)
         except ValueError as error:
             raise RunError(str(error)) from error
         return preset.with_fields({"seed": self.seed})
@@ -254,6 +256,8 @@ def preset_from_json(values: Mapping[str, Any], version: int = PRESET_VERSION) -
         raise RunError("the run's recorded preset has no name")
     if version < 2 and values.get("discrete_entropy_scales") in ([0.97, 0.5], (0.97, 0.5)):
         del values["discrete_entropy_scales"]  # version 1 recorded the default for the task's own
+    if version < 3 and values.get("use_waypoints"):
+        values.setdefault("waypoint_guidance", "released")  # the only guidance before version 3
     try:
         checked = check_values(MethodPreset.field_types(), values, "the run's recorded preset")
         return MethodPreset(name, hyperparameters={}).with_fields(checked)

@@ -234,7 +234,7 @@ def expand(config: SweepConfig, budget_fraction: float = 1.0, where: str = "swee
             if "steps" not in options:
                 raise RunError(f"{label} has no steps: set steps in [train] or its [task.*]/[method.*]")
             if budget_fraction != 1.0:  # the preset's own warm-up and entropy switch shrink too
-                preset = get_preset(check_preset(method), options.get("profile", "paper")).fields()
+                preset = get_preset(check_preset(method), options.get("profile", "paper"), task).fields()
                 for key in SCALED_BY_BUDGET[1:]:
                     options.setdefault(key, preset[key])
             options = scale_budget(options, budget_fraction)

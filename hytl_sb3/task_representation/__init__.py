@@ -21,7 +21,12 @@ too, and dropped whenever the weights may have changed).
 """
 
 from hytl_sb3.task_representation.batching import encode_unique_rows, unique_rows
-from hytl_sb3.task_representation.extractor import WAYPOINT_DIM, WAYPOINT_KEY, HybridFeaturesExtractor
+from hytl_sb3.task_representation.extractor import (
+    WAYPOINT_DIM,
+    WAYPOINT_KEY,
+    WAYPOINT_PROGRESS_KEY,
+    HybridFeaturesExtractor,
+)
 from hytl_sb3.task_representation.ltl2action import (
     LEFT_EDGE,
     RIGHT_EDGE,
@@ -39,6 +44,7 @@ __all__ = [
     "UNARY_EDGE",
     "WAYPOINT_DIM",
     "WAYPOINT_KEY",
+    "WAYPOINT_PROGRESS_KEY",
     "HybridFeaturesExtractor",
     "LTL2ActionGNN",
     "LTLTransformer",

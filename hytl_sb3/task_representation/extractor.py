@@ -24,6 +24,8 @@ from hytl_sb3.task_representation.transformer import LTLTransformer
 
 #: Observation key of the current waypoint (added to the env's observation by HybridSAC).
 WAYPOINT_KEY = "waypoint"
+#: Observation key of the share of the waypoint plan reached (with potential-based guidance).
+WAYPOINT_PROGRESS_KEY = "waypoint_progress"
 #: Dimension of a waypoint: an end-effector position.
 WAYPOINT_DIM = EEF_POS.stop - EEF_POS.start
 
@@ -88,9 +90,12 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
         has_waypoint = WAYPOINT_KEY in observation_space.spaces
         if has_waypoint:
             features_dim += 2 * WAYPOINT_DIM  # the waypoint and its offset from the end effector
+        has_progress = WAYPOINT_PROGRESS_KEY in observation_space.spaces
+        features_dim += int(has_progress)
         super().__init__(observation_space, features_dim)
         self.ltl_encoder = encoder
         self.has_waypoint = has_waypoint
+        self.has_progress = has_progress
         self.unique_rows = unique_rows
         self.eef_slice = (EEF_POS.start, EEF_POS.stop) if eef_slice is None else tuple(eef_slice)
         self._formula_cache: OrderedDict[tuple[tuple[int, ...], bytes], th.Tensor] = OrderedDict()
@@ -171,6 +176,8 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
         if self.has_waypoint:
             waypoint = observations[WAYPOINT_KEY].float()
             parts += [waypoint, waypoint - state[:, self.eef_slice[0] : self.eef_slice[1]]]
+        if self.has_progress:
+            parts.append(observations[WAYPOINT_PROGRESS_KEY].float().reshape(len(state), 1))
         return th.cat(parts, dim=1)
 
 

@@ -313,7 +313,9 @@ def _guidance_rewards(bonus_once: bool, path: list[float]) -> list[float]:
     from hytl_sb3.hybrid_sac.waypoint_rollout import WaypointRollout
 
     plan = np.array([[[0.0, 0.0, 0.3], [0.0, 0.0, 0.6]]], dtype=np.float32)
-    rollout = WaypointRollout(1, ["state"], "state", (0, 3), 0.1, 10.0, 100, 10, bonus_once=bonus_once)
+    rollout = WaypointRollout(
+        1, ["state"], "state", (0, 3), 0.1, 10.0, 100, 10, bonus_once=bonus_once, guidance="released"
+    )
 
     def observation(height: float) -> dict[str, np.ndarray]:
         return {"state": np.array([[0.0, 0.0, height]], dtype=np.float32)}
@@ -336,8 +338,9 @@ def test_waypoint_bonus_once_pays_each_arrival_once_and_nothing_for_staying_at_t
     once = _guidance_rewards(True, path)
     assert released == [10.0, 1.5, 10.0, 10.0, 10.0, 10.0]  # every call at the last waypoint pays
     assert once == [10.0, 1.5, 10.0, 0.0, 0.0, 0.0]
-    # a waypoint the episode starts at is passed without a bonus
-    assert _guidance_rewards(True, [0.3, 0.45, 0.6, 0.6]) == [1.5, 10.0, 0.0]
+    # a plan is never reached at reset: starting at w_1, a call has to end within way_dist of it
+    assert _guidance_rewards(True, [0.3, 0.45, 0.6, 0.6]) == [-1.5, -1.5, 0.0]
+    assert _guidance_rewards(True, [0.3, 0.32, 0.45, 0.6]) == [10.0, 1.3, 10.0]
 
 
 def test_predict_carries_waypoint_plans_as_state(make_env) -> None:
@@ -350,7 +353,15 @@ def test_predict_carries_waypoint_plans_as_state(make_env) -> None:
         observation, state=state, episode_start=np.zeros(1, bool), deterministic=True
     )
     np.testing.assert_array_equal(next_state[0], state[0])  # same episode: same plan
-    np.testing.assert_array_equal(again, action)
+    assert state[1][0] == 0  # a new plan starts at its first waypoint, whatever the distance
+    eef = observation["state"][model.eef_slice[0] : model.eef_slice[1]]
+    earned = int(np.linalg.norm(eef - state[0][0, 0]) < model.way_dist)  # the call ended there
+    assert next_state[1][0] == earned
+    policy_observation, _ = model.waypoint_observation(
+        observation, state=state, episode_start=np.zeros(1, bool), deterministic=True
+    )
+    np.testing.assert_array_equal(policy_observation["waypoint"][0], state[0][0, earned])
+    np.testing.assert_array_equal(again, model.predict(policy_observation, deterministic=True)[0][0])
 
 
 def test_predict_restarts_the_plans_of_the_envs_whose_episode_starts(make_env) -> None:

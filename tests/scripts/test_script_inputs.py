@@ -93,6 +93,7 @@ PAPER_METHODS = {"sac", "maple", "maple-way", "maple-ltl2action", "traps-tf-ltl"
 SWEEP_FILES = {
     "scripts/lift_comparison.toml": (PAPER_METHODS, (0, 1, 2), {"HyTL-Lift-v0": 100_000}, "cpu"),
     "scripts/stack.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
+    "scripts/stack_450k.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_bonus_once.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos_critics4.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
@@ -162,3 +163,17 @@ def test_the_stack_screens_differ_from_the_stack_sweep_by_their_options_only() -
 
 def test_every_sweep_file_in_scripts_is_checked() -> None:
     assert {f"scripts/{path.name}" for path in (ROOT / "scripts").glob("*.toml")} == set(SWEEP_FILES)
+
+
+def test_the_earlier_stack_runs_pin_the_guidance_they_ran_with_and_the_450k_sweep_takes_the_profile() -> None:
+    from hytl_sb3.runs.options import RunOptions
+    from hytl_sb3.sweep.grid import expand, load_sweep_config
+
+    for trial in expand(load_sweep_config(ROOT / "scripts/stack.toml")):
+        assert trial.options["waypoint_guidance"] == "released"
+        assert trial.options["entropy_switch_steps"] == 8_000
+    for trial in expand(load_sweep_config(ROOT / "scripts/stack_450k.toml")):
+        assert "waypoint_guidance" not in trial.options and "entropy_switch_steps" not in trial.options
+        preset = RunOptions(env=trial.task, algo=trial.method, profile="cpu").preset()
+        assert preset.hyperparameters["waypoint_guidance"] == "none"
+        assert preset.hyperparameters["entropy_switch_steps"] > 8_000  # Stack's own switch
