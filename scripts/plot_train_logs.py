@@ -1,8 +1,12 @@
 """Plot logged training values (``train/*``, ``rollout/*``) of run folders against low-level steps.
 
 Reads each run's SB3 CSV logs (``RUN/logs/session_*/progress.csv``, every session of a resumed
-run in order) and draws one panel per key, one line per run. Used for the learner diagnosis in
-``docs/learning/ablations.md``::
+run in order) and draws one panel per key, one line per run, four panels a row. A key
+``eval/<column>`` reads a column of the run's ``evaluations.csv`` (``eval/success_rate``,
+``eval/mean_return``); a key ``"A - B"`` draws the difference of two logged keys where both were
+logged (``"train/q_grasp - train/q_atomic"``: how far the critic values ``grasp`` below
+``atomic``). Used for the learner diagnosis in ``docs/learning/ablations.md`` and the
+Stack screens of ``docs/learning/stack.md``::
 
     python scripts/plot_train_logs.py ~/hytl-runs/screen/base-s0 ~/hytl-runs/screen/uexl-s1 \\
         --labels cpu-maple cpu --out docs/learning/lift_temperatures.png
@@ -23,14 +27,43 @@ DEFAULT_KEYS = (
     "rollout/success_rate",
 )
 STEP_KEY = "time/low_level_steps"
+#: Keys under this prefix are columns of the run's ``evaluations.csv``.
+EVAL_PREFIX = "eval/"
+PANELS_PER_ROW = 4
+
+
+DIFFERENCE = " - "
 
 
 def read_log(run_dir: Path, keys: tuple[str, ...]) -> dict[str, tuple[list[float], list[float]]]:
     """``{key: (low-level steps, values)}`` over every logging session of a run."""
+    differences = [key for key in keys if DIFFERENCE in key]
+    parts = tuple(part for key in differences for part in key.split(DIFFERENCE))
+    plain = tuple(dict.fromkeys(key for key in (*keys, *parts) if DIFFERENCE not in key))
+    curves = _read_plain(run_dir, plain)
+    for key in differences:
+        first, second = (dict(zip(*curves[part], strict=True)) for part in key.split(DIFFERENCE))
+        steps = [step for step in first if step in second]
+        curves[key] = (steps, [first[step] - second[step] for step in steps])
+    return {key: curves[key] for key in keys}
+
+
+def _read_plain(run_dir: Path, keys: tuple[str, ...]) -> dict[str, tuple[list[float], list[float]]]:
     sessions = sorted(run_dir.glob("logs/session_*/progress.csv"), key=lambda p: int(p.parent.name[8:]))
     if not sessions:
         raise ValueError(f"{run_dir} has no logs/session_*/progress.csv")
     curves: dict[str, tuple[list[float], list[float]]] = {key: ([], []) for key in keys}
+    evaluation_keys = [key for key in keys if key.startswith(EVAL_PREFIX)]
+    if evaluation_keys:
+        path = run_dir / "evaluations.csv"
+        if not path.is_file():
+            raise ValueError(f"{run_dir} has no evaluations.csv (for {', '.join(evaluation_keys)})")
+        with path.open(newline="") as file:
+            for row in csv.DictReader(file):
+                for key in evaluation_keys:
+                    if row.get(key[len(EVAL_PREFIX) :]):
+                        curves[key][0].append(float(row["low_level_steps"]))
+                        curves[key][1].append(float(row[key[len(EVAL_PREFIX) :]]))
     for path in sessions:
         with path.open(newline="") as file:
             for row in csv.DictReader(file):
@@ -64,8 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(args.keys), figsize=(4.2 * len(args.keys), 3.4), squeeze=False)
-    for ax, key in zip(axes[0], args.keys, strict=True):
+    columns = min(len(args.keys), PANELS_PER_ROW)
+    rows = -(-len(args.keys) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.4 * rows), squeeze=False)
+    for ax in axes.flat[len(args.keys) :]:
+        ax.set_visible(False)
+    for ax, key in zip(axes.flat, args.keys, strict=False):
         for label, curves in zip(labels, logs, strict=True):
             steps, values = curves[key]
             ax.plot([s / 1000 for s in steps], values, label=label, linewidth=1.4)

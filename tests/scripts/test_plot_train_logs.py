@@ -45,3 +45,26 @@ def test_a_folder_without_logs_is_one_line_and_status_2(plot_train_logs, tmp_pat
     assert "has no logs/session_*/progress.csv" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         plot_train_logs.main([str(tmp_path), "--labels", "a", "b", "--out", str(tmp_path / "f.png")])
+
+
+def test_eval_keys_read_the_evaluations_and_panels_wrap_at_four(plot_train_logs, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    _session(run, 0, [(1000, 1.6), (2000, 0.9)])
+    (run / "evaluations.csv").write_text("low_level_steps,success_rate\n1000,0.0\n2000,0.25\n")
+    curves = plot_train_logs.read_log(run, ("eval/success_rate", "train/entropy_discrete"))
+    assert curves["eval/success_rate"] == ([1000.0, 2000.0], [0.0, 0.25])
+    out = tmp_path / "figure.png"
+    keys = ["eval/success_rate"] + ["train/entropy_discrete"] * 4
+    assert plot_train_logs.main([str(run), "--keys", *keys, "--out", str(out)]) == 0
+    height, width, _ = matplotlib.image.imread(out).shape
+    assert width / height == pytest.approx(4 * 4.2 / (2 * 3.4), rel=0.05)  # two rows of four
+    (run / "evaluations.csv").unlink()
+    assert plot_train_logs.main([str(run), "--keys", "eval/success_rate", "--out", str(out)]) == 2
+
+
+def test_a_difference_key_subtracts_where_both_were_logged(plot_train_logs, tmp_path: Path) -> None:
+    folder = tmp_path / "run" / "logs" / "session_0"
+    folder.mkdir(parents=True)
+    (folder / "progress.csv").write_text("time/low_level_steps,train/q_a,train/q_b\n1,5,2\n2,,1\n3,4,6\n")
+    curves = plot_train_logs.read_log(tmp_path / "run", ("train/q_a - train/q_b",))
+    assert curves == {"train/q_a - train/q_b": ([1.0, 3.0], [3.0, -2.0])}
