@@ -145,8 +145,9 @@ def test_profiles_apply_before_the_callers_overrides() -> None:
 
 
 def test_waypoint_guidance_weight_per_task() -> None:
+    shaped = get_preset("hytl", waypoint_guidance="potential")
     weights = {
-        task: waypoint_shaping_weight(get_preset("hytl"), task)
+        task: waypoint_shaping_weight(shaped, task)
         for task in (
             "HyTL-Stack-v0",
             "HyTL-NutAssembly-v0",
@@ -162,10 +163,15 @@ def test_waypoint_guidance_weight_per_task() -> None:
         "HyTL-PegInsertion-v0": 2.0,
         "HyTL-Lift-v0": 2.0,
     }
-    assert waypoint_shaping_weight(get_preset("maple-way"), "HyTL-Stack-v0") == 10.0
-    assert waypoint_shaping_weight(get_preset("maple"), "HyTL-Stack-v0") == 0.0  # no waypoints
+    released = get_preset("maple-way", waypoint_guidance="released")
+    assert waypoint_shaping_weight(released, "HyTL-Stack-v0") == 10.0
+    assert waypoint_shaping_weight(get_preset("hytl"), "HyTL-Stack-v0") == 0.0  # the paper's: none
+    assert waypoint_shaping_weight(get_preset("maple", waypoint_guidance="potential"), "HyTL-Stack-v0") == 0.0
     assert waypoint_shaping_weight(get_preset("hytl", waypoint_shaping_weight=0.0), "HyTL-Stack-v0") == 0.0
     env = _lift_env()
-    assert make_model("hytl", env, seed=0, **TINY).waypoint_shaping_weight == 2.0
+    assert make_model("hytl", env, seed=0, **TINY).waypoint_shaping_weight == 0.0
+    assert (
+        make_model("hytl", env, seed=0, waypoint_guidance="released", **TINY).waypoint_shaping_weight == 2.0
+    )
     assert make_model("traps-tf-ltl", env, seed=0, **TINY).waypoint_shaping_weight == 0.0
     env.close()
