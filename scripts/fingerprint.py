@@ -1,6 +1,7 @@
 """Fingerprint seeded training and episodes, to show a refactor changes no behaviour.
 
-For each preset, on ``HyTL-Lift-v0`` with one torch thread: build the model with a fixed seed,
+For each run of :data:`RUNS`, on ``HyTL-Lift-v0`` with one torch thread: build the model with a
+fixed seed (and, for the prior-data runs, put scripted demonstrations into its replay buffer),
 learn a short budget, then print hashes of every weight, of the replay buffer's stored rows, the
 step and update counts, the actions of a seeded deterministic episode (waypoint state threaded
 through ``predict``) and the discrete entropy scales; finally the scales a Peg Insertion model
@@ -24,11 +25,27 @@ import torch as th
 import hytl_envs  # noqa: F401  (registers the ids)
 from hytl_envs.console import ScriptParser, positive_int
 from hytl_envs.wrappers import FlattenHybridAction
-from hytl_sb3.presets import make_model
+from hytl_sb3.presets import PROFILES, make_model
+from hytl_sb3.runs.demos import add_demonstrations
 
-#: (preset, profile) pairs fingerprinted: the waypoint and Transformer path, MAPLE's update at
-#: paper scale, and the atomic-only baseline.
-RUNS = (("hytl", "cpu"), ("maple", "paper"), ("sac", "cpu-maple"))
+#: Scripted demonstration episodes put into the buffer of a run that asks for prior data.
+DEMO_EPISODES = 2
+
+#: ``(preset, profile, overrides)`` of every run fingerprinted: each preset with each profile
+#: (the Transformer and waypoint path, MAPLE's update, the atomic-only baseline; the sampled and
+#: exact targets, both parameter weightings, with and without the discrete backup), then each
+#: learner option no profile sets: the two shaping guidances, prior data with behaviour cloning,
+#: prior data alone, and n-step returns with gradient clipping and an entropy switch (the
+#: learning rate after it). ``"demos"`` is not a HybridSAC argument: it asks for that many
+#: demonstration episodes, added before learning.
+RUNS: tuple[tuple[str, str, dict], ...] = (
+    *((algo, profile, {}) for algo in ("hytl", "maple", "sac") for profile in PROFILES),
+    ("hytl", "cpu", {"waypoint_guidance": "potential", "waypoint_shaping_weight": 2.0}),
+    ("hytl", "paper", {"waypoint_guidance": "released", "waypoint_shaping_weight": 2.0}),
+    ("maple", "cpu", {"demos": DEMO_EPISODES, "prior_batch_fraction": 0.5, "bc_weight": 1.0}),
+    ("hytl", "cpu-maple", {"demos": DEMO_EPISODES, "prior_batch_fraction": 0.25}),
+    ("maple", "cpu", {"n_steps": 3, "max_grad_norm": 1.0, "entropy_switch_steps": 30}),
+)
 
 
 def digest(*arrays: np.ndarray) -> str:
@@ -38,10 +55,13 @@ def digest(*arrays: np.ndarray) -> str:
     return sha.hexdigest()[:16]
 
 
-def fingerprint(algo: str, profile: str, steps: int, episode_calls: int) -> str:
-    model = make_model(
-        algo, "HyTL-Lift-v0", profile=profile, seed=0, learning_starts=40, batch_size=32, buffer_size=5000
-    )
+def fingerprint(algo: str, profile: str, steps: int, episode_calls: int, **overrides) -> str:
+    """One line: the preset, then the hashes and counts of the module doc."""
+    demos = overrides.pop("demos", 0)
+    settings = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5000, **overrides}
+    model = make_model(algo, "HyTL-Lift-v0", profile=profile, seed=0, **settings)
+    if demos:
+        add_demonstrations(model, "HyTL-Lift-v0", demos)
     model.learn(steps)
     weights = digest(*[tensor.detach().cpu().numpy() for tensor in model.policy.state_dict().values()])
     buffer = model.replay_buffer
@@ -79,8 +99,10 @@ def main() -> None:
     )
     args = parser.parse_args()
     th.set_num_threads(1)
-    for algo, profile in RUNS:
-        print(fingerprint(algo, profile, args.steps, args.episode_calls), flush=True)
+    for algo, profile, overrides in RUNS:
+        options = ",".join(f"{name}={value}" for name, value in overrides.items()) or "-"
+        line = fingerprint(algo, profile, args.steps, args.episode_calls, **overrides)
+        print(f"{profile} {options} {line}", flush=True)
     peg = make_model(
         "maple", "HyTL-PegInsertion-v0", seed=0, learning_starts=10, batch_size=8, buffer_size=100
     )
