@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium
+import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
 from hytl_envs.ltl import Vocabulary
@@ -79,6 +80,16 @@ def task_discrete_entropy_scales(env: gymnasium.Env | VecEnv | None) -> tuple[fl
     start, end = MAPLE_DISCRETE_ENTROPY_SCALES
     factor = None if env is None else _read(env, "discrete_entropy_factor")
     return (start, end if factor is None else float(factor))
+
+
+def allowed_primitive_names(
+    env: gymnasium.Env | VecEnv | None, allowed_mask: np.ndarray
+) -> list[tuple[int, str]]:
+    """``(index, name)`` of each primitive ``allowed_mask`` allows (``primitive<k>`` where the env
+    has no names)."""
+    names = env_facts(env).primitive_names if env is not None else ()
+    allowed = np.flatnonzero(allowed_mask)
+    return [(int(k), names[k] if k < len(names) else f"primitive{k}") for k in allowed]
 
 
 def _read(env: gymnasium.Env | VecEnv, name: str) -> Any:

@@ -338,6 +338,11 @@ class HybridSACPolicy(BasePolicy):
                 return state
             return th.cat([state, self.features_extractor.encode_formula(obs["ltl"])], dim=1)
 
+    def all_primitive_actions(self, parameters: th.Tensor) -> th.Tensor:
+        """``(B, K, K + P)`` critic inputs of every primitive with its ``(B, K, P)`` parameters."""
+        one_hots = th.eye(self.num_primitives, device=parameters.device)
+        return th.cat([one_hots.expand(parameters.shape[0], -1, -1), parameters], dim=2)
+
     def critic_actions(self, actions: th.Tensor) -> th.Tensor:
         """Critic input of flattened actions: one-hot of the executed primitive, then the parameters."""
         scores = actions[:, : self.num_primitives].masked_fill(~self.actor.allowed_mask, float("-inf"))

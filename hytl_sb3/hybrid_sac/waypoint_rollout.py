@@ -37,6 +37,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.logger import Logger
 
+from hytl_sb3.hybrid_sac.losses import planner_loss
 from hytl_sb3.hybrid_sac.policies import HybridSACPolicy
 from hytl_sb3.task_representation import WAYPOINT_KEY, WAYPOINT_PROGRESS_KEY
 from hytl_sb3.waypoint_planning import WaypointGuidance
@@ -285,7 +286,7 @@ class WaypointRollout:
     def train_planner(self, policy: HybridSACPolicy, logger: Logger) -> float | None:
         """One REINFORCE step on the episodes finished since the last one; returns the loss.
 
-        ``J_w = −mean(log π_w(w) · (R̃ − b))``; ``None`` (no step) without finished episodes.
+        :func:`~hytl_sb3.hybrid_sac.losses.planner_loss`; ``None`` (no step) without finished episodes.
         """
         planner, optimizer = policy.planner, policy.planner_optimizer
         if planner is None or optimizer is None or not self.finished:
@@ -305,7 +306,7 @@ class WaypointRollout:
         context = policy.planner_context(obs_tensor)
         start = th.as_tensor(np.stack([episode.start for episode in episodes]), device=policy.device)
         waypoints = th.as_tensor(np.stack([episode.waypoints for episode in episodes]), device=policy.device)
-        loss = -(planner.log_prob(context, start, waypoints) * advantages).mean()
+        loss = planner_loss(planner.log_prob(context, start, waypoints), advantages)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()

@@ -9,6 +9,7 @@ import gymnasium
 import numpy as np
 import pytest
 import torch as th
+from small_models import small_model_settings
 
 from hytl_envs.ltl import parse
 from hytl_sb3 import HybridSAC
@@ -18,15 +19,7 @@ from hytl_sb3.task_representation import HybridFeaturesExtractor
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 #: Small networks, short warm-up: a few hundred steps train the model.
-SMALL = {
-    "batch_size": 32,
-    "learning_starts": 40,
-    "buffer_size": 1_000,
-    "net_arch": (32, 32),
-    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
-    "n_waypoints": 2,
-    "low_level_steps_per_gradient_step": None,
-}
+SMALL = small_model_settings(n_waypoints=2, low_level_steps_per_gradient_step=None)
 FORMULAS = ("F a", "F b", "F(a & F b)", "true")
 
 

@@ -11,22 +11,18 @@ import gymnasium
 import numpy as np
 import pytest
 import torch as th
+from small_models import small_model_settings
 from stable_baselines3.common.logger import configure
 from torch import nn
 
 from hytl_sb3 import HybridSAC
+from hytl_sb3.hybrid_sac.losses import cloning_loss
+from hytl_sb3.hybrid_sac.update import exact_next_value
 from hytl_sb3.presets import PROFILES, make_model
 
-SMALL = {
-    "learning_rate": 1e-3,
-    "batch_size": 32,
-    "learning_starts": 64,
-    "buffer_size": 1_000,
-    "net_arch": (32, 32),
-    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
-    "n_waypoints": 2,
-    "low_level_steps_per_gradient_step": None,
-}
+SMALL = small_model_settings(
+    learning_rate=1e-3, learning_starts=64, n_waypoints=2, low_level_steps_per_gradient_step=None
+)
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -86,13 +82,16 @@ def test_uniform_weighting_keeps_the_primitive_choice_of_the_policy(make_env) ->
 
 def test_exact_target_is_the_expectation_over_next_primitives(make_env) -> None:
     model = warmed_up(make_env, target_expectation="exact")
+    assert model._update.next_value is exact_next_value
     observations = model.replay_buffer.sample(16).next_observations
     with th.no_grad():
         features = model.policy.extract_features(observations, model.policy.features_extractor)
-        log_pi_k, parameters, log_pi_p = model.actor.sample_all(features)
         alpha_k, alpha_p = th.tensor(0.7), th.tensor(0.3)
+        th.manual_seed(1)
+        exact = exact_next_value(model.policy, features, alpha_k, alpha_p)
+        th.manual_seed(1)  # the same parameters x_k' for every next primitive
+        log_pi_k, parameters, log_pi_p = model.actor.sample_all(features)
         eye = th.eye(model.num_primitives)
-        exact = model._expected_next_value(features, log_pi_k, parameters, log_pi_p, alpha_k, alpha_p, eye)
         expected = th.zeros(16)
         for k in range(model.num_primitives):
             actions = th.cat([eye[k].expand(16, -1), parameters[:, k]], dim=1)
@@ -295,12 +294,13 @@ def test_cloning_loss_takes_the_rows_the_q_filter_keeps(make_env) -> None:
     ).sum(1)
     q_stored = th.zeros(2, 8)
     q_policy = th.tensor([-1.0] * 4 + [1.0] * 4)  # the filter keeps the first four rows
+    allowed = model.actor.allowed_mask
     with th.no_grad():
-        loss, cloned = model._cloning_loss(data.actions, features, log_pi_k, q_stored, q_policy, q_pi)
+        loss, cloned = cloning_loss(log_pi_k, mean, data.actions, q_stored, q_policy, allowed, q_pi, 0.5)
     assert float(cloned) == 0.5
     assert float(loss) == pytest.approx(0.5 * 4.0 * float(expected[:4].sum()) / 8, rel=1e-5)
     with th.no_grad():
-        loss, cloned = model._cloning_loss(data.actions, features, log_pi_k, q_stored, q_policy + 5, q_pi)
+        loss, cloned = cloning_loss(log_pi_k, mean, data.actions, q_stored, q_policy + 5, allowed, q_pi, 0.5)
     assert float(loss) == 0.0 and float(cloned) == 0.0
 
 

@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pytest
 from gymnasium import spaces
+from small_models import small_model_settings
 from stable_baselines3.common.buffers import NStepReplayBuffer
 
 from hytl_sb3.hybrid_sac.buffers import DictNStepReplayBuffer
@@ -69,13 +70,7 @@ def test_the_same_samples_as_sb3s_box_buffer() -> None:
     np.testing.assert_allclose(a.next_observations["x"], b.next_observations)
 
 
-TINY = {
-    "batch_size": 16,
-    "learning_starts": 20,
-    "buffer_size": 500,
-    "net_arch": (16, 16),
-    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
-}
+TINY = small_model_settings(batch_size=16, learning_starts=20, buffer_size=500, net_arch=(16, 16))
 
 
 @pytest.mark.usefixtures("one_torch_thread")

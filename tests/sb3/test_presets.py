@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from small_models import small_model_settings
 
 from hytl_sb3.presets import (
     PRESETS,
@@ -19,13 +20,7 @@ from hytl_sb3.presets import (
 )
 from hytl_sb3.task_representation import LTL2ActionGNN, LTLTransformer
 
-TINY = {
-    "batch_size": 32,
-    "learning_starts": 20,
-    "buffer_size": 1_000,
-    "net_arch": (32, 32),
-    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
-}
+TINY = small_model_settings(learning_starts=20)
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -145,8 +140,10 @@ def test_profiles_apply_before_the_callers_overrides() -> None:
 
 
 def test_waypoint_guidance_weight_per_task() -> None:
+    # The task's weight goes with a shaping guidance; "none", every profile's, adds no term.
+    assert waypoint_shaping_weight(get_preset("hytl"), "HyTL-Stack-v0") == 0.0
     weights = {
-        task: waypoint_shaping_weight(get_preset("hytl"), task)
+        task: waypoint_shaping_weight(get_preset("hytl", waypoint_guidance="released"), task)
         for task in (
             "HyTL-Stack-v0",
             "HyTL-NutAssembly-v0",
@@ -162,10 +159,15 @@ def test_waypoint_guidance_weight_per_task() -> None:
         "HyTL-PegInsertion-v0": 2.0,
         "HyTL-Lift-v0": 2.0,
     }
-    assert waypoint_shaping_weight(get_preset("maple-way"), "HyTL-Stack-v0") == 10.0
+    assert (
+        waypoint_shaping_weight(get_preset("maple-way", waypoint_guidance="potential"), "HyTL-Stack-v0")
+        == 10.0
+    )
     assert waypoint_shaping_weight(get_preset("maple"), "HyTL-Stack-v0") == 0.0  # no waypoints
     assert waypoint_shaping_weight(get_preset("hytl", waypoint_shaping_weight=0.0), "HyTL-Stack-v0") == 0.0
     env = _lift_env()
-    assert make_model("hytl", env, seed=0, **TINY).waypoint_shaping_weight == 2.0
+    assert (
+        make_model("hytl", env, seed=0, waypoint_guidance="released", **TINY).waypoint_shaping_weight == 2.0
+    )
     assert make_model("traps-tf-ltl", env, seed=0, **TINY).waypoint_shaping_weight == 0.0
     env.close()

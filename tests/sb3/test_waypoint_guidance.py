@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from small_models import TINY_TRANSFORMER
 from stable_baselines3.common.callbacks import BaseCallback
 
 from hytl_sb3 import HybridSAC
@@ -115,13 +116,17 @@ def test_a_terminal_state_has_zero_potential() -> None:
     assert float(reward[0]) == pytest.approx(-WEIGHT * _potential(0.0, 0))
 
 
-def test_potential_guidance_adds_the_plan_progress_to_what_the_policy_sees(make_env) -> None:
-    model = make_model(
-        "hytl", make_env(), waypoint_guidance="potential", waypoint_shaping_weight=1.0,
-        n_waypoints=3, learning_starts=20, batch_size=16, net_arch=(16,),
-        transformer_kwargs={"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
+def make_guided_model(make_env, guidance: str, weight: float, learning_starts: int) -> HybridSAC:
+    """A small ``hytl`` model with three waypoints and the given guidance."""
+    return make_model(
+        "hytl", make_env(), waypoint_guidance=guidance, waypoint_shaping_weight=weight, n_waypoints=3,
+        learning_starts=learning_starts, batch_size=16, net_arch=(16,), transformer_kwargs=TINY_TRANSFORMER,
         low_level_steps_per_gradient_step=None, seed=0,
     )  # fmt: skip
+
+
+def test_potential_guidance_adds_the_plan_progress_to_what_the_policy_sees(make_env) -> None:
+    model = make_guided_model(make_env, "potential", 1.0, learning_starts=20)
     model.learn(60)
     progress = model.replay_buffer.observations["waypoint_progress"][: model.replay_buffer.pos, 0]
     assert progress.shape[1] == 1 and ((progress >= 0) & (progress <= 1)).all()
@@ -132,12 +137,7 @@ def test_potential_guidance_adds_the_plan_progress_to_what_the_policy_sees(make_
 
 
 def test_none_stores_the_env_reward_in_the_replay_buffer(make_env) -> None:
-    model = make_model(
-        "hytl", make_env(), waypoint_guidance="none", waypoint_shaping_weight=10.0,
-        n_waypoints=3, learning_starts=50, batch_size=16, net_arch=(16,),
-        transformer_kwargs={"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
-        low_level_steps_per_gradient_step=None, seed=0,
-    )  # fmt: skip
+    model = make_guided_model(make_env, "none", 10.0, learning_starts=50)
     rewards = []
 
     class RecordRewards(BaseCallback):
