@@ -21,9 +21,13 @@ Every round checks that both settings give bit-identical actions (``predict`` an
 and the same episodes (the simulation itself is reproducible to float noise only), and that each
 timed part did its work: as many actions as calls, as many episodes as asked.
 
+Each figure is measured at each ``--threads`` count in turn (by default one thread and torch's
+default, the cores: the thread count ``hytl-eval`` runs with), and a last table puts the
+``predict`` medians of ``hytl`` and ``maple`` and their ratio side by side, one column per count.
+
 Usage::
 
-    python scripts/bench_predict.py [--calls 100] [--rounds 5] [--episodes 2] [--threads N]
+    python scripts/bench_predict.py [--calls 100] [--rounds 5] [--episodes 2] [--threads 1 2]
 """
 
 from __future__ import annotations
@@ -88,24 +92,10 @@ def same_episodes(first: list[Episode], second: list[Episode]) -> bool:
     )
 
 
-def main() -> None:
-    parser = ScriptParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--calls", type=positive_int, default=100, help="predict calls per round and setting")
-    parser.add_argument("--rounds", type=positive_int, default=5)
-    parser.add_argument("--episodes", type=positive_int, default=2, help="evaluation episodes per round")
-    parser.add_argument(
-        "--threads",
-        type=positive_int,
-        default=None,
-        help="torch threads (default: torch's, as hytl-eval runs)",
-    )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_verbose()
-    args = parser.parse_args()
-    if args.threads is not None:
-        th.set_num_threads(args.threads)
-    quiet_robosuite(verbose=args.verbose)
-
+def measure(args, threads: int) -> dict[str, float]:
+    """Every figure of the module doc at ``threads`` torch threads; prints its block of lines and
+    returns the ``predict`` medians of ``hytl`` (cached) and ``maple``, in ms."""
+    th.set_num_threads(threads)
     env = make_vec_env("HyTL-Lift-v0", get_preset("hytl"), 1, None, None, "dummy")
     model = make_model("hytl", env, seed=args.seed)
     extractor = model.policy.features_extractor
@@ -192,6 +182,39 @@ def main() -> None:
         f"{fastest_hytl / fastest_maple:.2f}  (target <= 2)"
     )
     print("outputs identical with and without the cache: yes (checked every round)")
+    return {"hytl": hytl_ms, "maple": maple_ms}
+
+
+def main() -> None:
+    default_threads = th.get_num_threads()  # torch's default, as hytl-eval runs
+    parser = ScriptParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--calls", type=positive_int, default=100, help="predict calls per round and setting")
+    parser.add_argument("--rounds", type=positive_int, default=5)
+    parser.add_argument("--episodes", type=positive_int, default=2, help="evaluation episodes per round")
+    parser.add_argument(
+        "--threads",
+        type=positive_int,
+        nargs="+",
+        default=sorted({1, default_threads}),
+        help=f"torch thread counts, each measured in turn (default: 1 and torch's default, {default_threads})",
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_verbose()
+    args = parser.parse_args()
+    quiet_robosuite(verbose=args.verbose)
+
+    medians = {}
+    for threads in args.threads:
+        medians[threads] = measure(args, threads)
+        print()
+    columns = [f"{threads} thread{'s' if threads > 1 else ''}" for threads in medians]
+    print(f"predict (1 obs), cached, medians by torch threads: {'  '.join(f'{c:>10s}' for c in columns)}")
+    for label, value in (
+        ("hytl (ms)", lambda m: f"{m['hytl']:.3f}"),
+        ("maple (ms)", lambda m: f"{m['maple']:.3f}"),
+        ("hytl / maple", lambda m: f"{m['hytl'] / m['maple']:.2f}"),
+    ):
+        print(f"{label:>49s}: {'  '.join(f'{value(m):>10s}' for m in medians.values())}")
 
 
 if __name__ == "__main__":

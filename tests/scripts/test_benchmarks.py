@@ -78,6 +78,10 @@ def test_bench_predict_prints_hytl_beside_maple() -> None:
         rf"predict \(1 obs\), hytl vs maple: hytl {NUMBER} ms, maple {NUMBER} ms, ratio {NUMBER}", out
     )
     assert 0 < hytl < 1000 and 0 < maple < 1000 and ratio == pytest.approx(hytl / maple, rel=0.05)
+    # the last table: one column per thread count, the same medians
+    assert "medians by torch threads:   1 thread" in out
+    assert figures(rf"hytl \(ms\):\s+{NUMBER}\n", out) == [hytl]
+    assert figures(rf"hytl / maple:\s+{NUMBER}\n", out) == [ratio]
     # the baseline encodes the formula at every call, the cache once
     assert "encoder calls per round: 3 vs 1" in out.splitlines()[2]
     assert "outputs identical with and without the cache: yes" in out
