@@ -21,9 +21,11 @@ Every round checks that both settings give bit-identical actions (``predict`` an
 and the same episodes (the simulation itself is reproducible to float noise only), and that each
 timed part did its work: as many actions as calls, as many episodes as asked.
 
-Each figure is measured at each ``--threads`` count in turn (by default one thread and torch's
-default, the cores: the thread count ``hytl-eval`` runs with), and a last table puts the
+Each figure is measured at each ``--threads`` count in turn, and a last table puts the
 ``predict`` medians of ``hytl`` and ``maple`` and their ratio side by side, one column per count.
+By default: torch's default first (the cores: the thread count ``hytl-eval`` runs with), then
+one thread. That order measures the default as a process started with it runs: a process that
+goes back to more threads after running on one can be several times slower at first.
 
 Usage::
 
@@ -195,8 +197,8 @@ def main() -> None:
         "--threads",
         type=positive_int,
         nargs="+",
-        default=sorted({1, default_threads}),
-        help=f"torch thread counts, each measured in turn (default: 1 and torch's default, {default_threads})",
+        default=sorted({1, default_threads}, reverse=True),
+        help=f"torch thread counts, each measured in turn (default: torch's default, {default_threads}, then 1)",
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_verbose()
@@ -207,6 +209,7 @@ def main() -> None:
     for threads in args.threads:
         medians[threads] = measure(args, threads)
         print()
+    medians = dict(sorted(medians.items()))
     columns = [f"{threads} thread{'s' if threads > 1 else ''}" for threads in medians]
     print(f"predict (1 obs), cached, medians by torch threads: {'  '.join(f'{c:>10s}' for c in columns)}")
     for label, value in (
