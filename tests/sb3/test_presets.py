@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from small_models import small_model_settings
 
 from hytl_sb3.presets import (
     PRESETS,
@@ -19,13 +20,7 @@ from hytl_sb3.presets import (
 )
 from hytl_sb3.task_representation import LTL2ActionGNN, LTLTransformer
 
-TINY = {
-    "batch_size": 32,
-    "learning_starts": 20,
-    "buffer_size": 1_000,
-    "net_arch": (32, 32),
-    "transformer_kwargs": {"d_model": 16, "n_heads": 2, "n_layers": 1, "dim_feedforward": 32},
-}
+TINY = small_model_settings(learning_starts=20)
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
