@@ -10,6 +10,9 @@ Stack screens of ``docs/learning/stack.md``::
 
     python scripts/plot_train_logs.py ~/hytl-runs/screen/base-s0 ~/hytl-runs/screen/uexl-s1 \\
         --labels cpu-maple cpu --out docs/learning/lift_temperatures.png
+
+``--table-every N`` also writes a Markdown table beside the figure (``FIGURE.md``): per run and
+window of ``N`` low-level steps, each key's mean over the values logged in that window.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import csv
 import sys
 from pathlib import Path
 
-from hytl_envs.console import ScriptParser
+from hytl_envs.console import ScriptParser, positive_int
 
 DEFAULT_KEYS = (
     "train/entropy_discrete",
@@ -76,12 +79,40 @@ def _read_plain(run_dir: Path, keys: tuple[str, ...]) -> dict[str, tuple[list[fl
     return curves
 
 
+def window_means(
+    curves: dict[str, tuple[list[float], list[float]]], window: int
+) -> dict[int, dict[str, float]]:
+    """``{window start: {key: mean of its values logged in [start, start + window)}}``."""
+    sums: dict[int, dict[str, list[float]]] = {}
+    for key, (steps, values) in curves.items():
+        for step, value in zip(steps, values, strict=True):
+            sums.setdefault(int(step // window) * window, {}).setdefault(key, []).append(value)
+    return {start: {key: sum(v) / len(v) for key, v in row.items()} for start, row in sorted(sums.items())}
+
+
+def markdown_table(labels: list[str], logs: list, keys: list[str], window: int) -> str:
+    lines = ["| run | low-level steps | " + " | ".join(keys) + " |", "|---|---|" + "---|" * len(keys)]
+    for label, curves in zip(labels, logs, strict=True):
+        for start, means in window_means(curves, window).items():
+            cells = [f"{means[key]:.3g}" if key in means else "–" for key in keys]
+            lines.append(
+                f"| {label} | {start // 1000}k–{(start + window) // 1000}k | " + " | ".join(cells) + " |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = ScriptParser(description=__doc__.splitlines()[0])  # a bad argument: one line, exit 2
     parser.add_argument("runs", nargs="+", type=Path, help="run folders")
     parser.add_argument("--labels", nargs="+", help="one legend label per run (default: folder names)")
     parser.add_argument("--keys", nargs="+", default=list(DEFAULT_KEYS), help="logged keys, one panel each")
     parser.add_argument("--out", type=Path, required=True, help="figure file (.png)")
+    parser.add_argument(
+        "--table-every",
+        type=positive_int,
+        metavar="N",
+        help="also write FIGURE.md: window means every N steps",
+    )
     args = parser.parse_args(argv)
     labels = args.labels or [run.name for run in args.runs]
     if len(labels) != len(args.runs):
@@ -114,6 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
     print(f"wrote {args.out}")
+    if args.table_every:
+        table = args.out.with_suffix(".md")
+        table.write_text(markdown_table(labels, logs, list(args.keys), args.table_every))
+        print(f"wrote {table}")
     return 0
 
 

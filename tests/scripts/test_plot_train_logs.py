@@ -68,3 +68,13 @@ def test_a_difference_key_subtracts_where_both_were_logged(plot_train_logs, tmp_
     (folder / "progress.csv").write_text("time/low_level_steps,train/q_a,train/q_b\n1,5,2\n2,,1\n3,4,6\n")
     curves = plot_train_logs.read_log(tmp_path / "run", ("train/q_a - train/q_b",))
     assert curves == {"train/q_a - train/q_b": ([1.0, 3.0], [3.0, -2.0])}
+
+
+def test_table_every_writes_the_window_means_beside_the_figure(plot_train_logs, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    _session(run, 0, [(1000, 1.0), (4000, 3.0), (6000, 5.0)])
+    out = tmp_path / "figure.png"
+    args = [str(run), "--keys", "train/entropy_discrete", "--out", str(out), "--table-every", "5000"]
+    assert plot_train_logs.main(args) == 0
+    rows = out.with_suffix(".md").read_text().splitlines()
+    assert rows[2:] == ["| run | 0k–5k | 2 |", "| run | 5k–10k | 5 |"]
