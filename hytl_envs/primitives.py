@@ -3,15 +3,15 @@
 A hybrid action is a primitive index and a padded vector of :data:`PARAM_DIM` = 8 values in
 [-1, 1]; each primitive reads only the slots it needs:
 
-========== ===================== ============= =========== ============ ==========================
-slot       atomic                reach         grasp       push         release
-========== ===================== ============= =========== ============ ==========================
-0:3        Δxyz (× 5 cm)         target xyz    target xyz  start xyz    –
-3          Δyaw (× 0.5 rad)      –             yaw         yaw          –
-4          gripper (< −0.1 open, –             –           –            –
+========== ========================= ============= =========== ============ ==========
+slot       atomic                    reach         grasp       push         release
+========== ========================= ============= =========== ============ ==========
+0:3        Δxyz (× 5 cm)             target xyz    target xyz  start xyz    –
+3          Δyaw (× 0.5 rad)          –             yaw         yaw          –
+4          gripper (< −0.1 open,     –             –           –            –
            > 0.1 close, else hold)
-5:8        –                     –             –           push Δxyz    –
-========== ===================== ============= =========== ============ ==========================
+5:8        –                         –             –           push Δxyz    –
+========== ========================= ============= =========== ============ ==========
 
 This module is pure numpy: it knows nothing about robosuite. A primitive is executed by
 :func:`execute` against an :class:`Arm`, one low-level control step at a time; the environment

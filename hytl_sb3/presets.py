@@ -1,15 +1,15 @@
 """The paper's six methods as complete HybridSAC configurations, and :func:`make_model`.
 
-==================  ==============  ===================  =========
-preset              primitives      LTL encoder          waypoints
-==================  ==============  ===================  =========
-``sac``             atomic only     none                 no
-``maple``           all five        none                 no
-``maple-way``       all five        none                 yes
-``maple-ltl2action``all five        LTL2Action R-GCN     no
-``traps-tf-ltl``    all five        Transformer          no
-``hytl``            all five        Transformer          yes
-==================  ==============  ===================  =========
+======================  ==============  ===================  =========
+preset                  primitives      LTL encoder          waypoints
+======================  ==============  ===================  =========
+``sac``                 atomic only     none                 no
+``maple``               all five        none                 no
+``maple-way``           all five        none                 yes
+``maple-ltl2action``    all five        LTL2Action R-GCN     no
+``traps-tf-ltl``        all five        Transformer          no
+``hytl``                all five        Transformer          yes
+======================  ==============  ===================  =========
 
 Defaults are MAPLE's hyperparameters (its paper and code, :data:`MAPLE_HYPERPARAMETERS`):
 256×256 ReLU networks, learning rate 3e-5, batch 1024, τ 1e-3, buffer 1e6, γ 0.99 per primitive

@@ -1,6 +1,6 @@
 """The packages' layers: no module imports a layer above its own (read from the source, not run).
 
-The layers are the README's "Architecture" drawing, lowest first; a module may import its own
+The layers are the drawing of ``docs/architecture.md``, lowest first; a module may import its own
 layer and those below. The package roots (``hytl_sb3``, ``hytl_envs``) are not ranked: any import
 of a submodule runs them anyway, and they only re-export.
 """

@@ -48,7 +48,7 @@ OBJECT_DENSITY = 1000.0
 OBJECT_X_RANGE = (0.0, 0.16)
 OBJECT_Y_RANGE = (-0.16, 0.16)
 OBJECT_Z_OFFSET = 0.01
-#: In the bin: the spam's centre within the bin's walls (|dx| < 0.10, |dy| < 0.15) and below 0.85.
+#: In the bin: the spam's centre within the bin's walls (``|dx| < 0.10``, ``|dy| < 0.15``) and below 0.85.
 IN_BIN_HALF_XY = (0.10, 0.15)
 IN_BIN_MAX_Z = 0.85
 #: The lift stage's target height: the table body's centre (z 0.775) + 0.15, as in Nut Assembly.
@@ -89,7 +89,7 @@ class HyTLCleanupTask(TableTaskModel, ManipulationEnv):
       non-overlapping, z offset 0.01.
 
     Reward ``(pnp + push) · reward_scale`` (at most 10), the terms of :class:`CleanupStages`.
-    The spam is in the bin when its centre is within |dx| < 0.10, |dy| < 0.15 of the bin's
+    The spam is in the bin when its centre is within ``|dx| < 0.10``, ``|dy| < 0.15`` of the bin's
     centre and below z 0.85; the jello is pushed when its centre is within 0.10 m (xy) of
     (-0.225, 0.15). Success: both. Sparse reward (``reward_shaping=False``):
     ``(in_bin + pushed) · reward_scale``.
@@ -252,7 +252,8 @@ class CleanupEnv(HyTLEnv):
             (half (0.042, 0.051, 0.015)), wider than the gripper opens, that can only be pushed.
         """,
         state_dim=25,
-        objects="spam position (3), jello position (3), spam quaternion (4, xyzw), jello quaternion (4)",
+        objects="""spam position (3), jello position (3), spam quaternion (4, xyzw), jello quaternion
+            (4, xyzw)""",
         rewards="""
             ``reward = r_env + r_aff + r_phi`` per primitive call (each term in ``info``). ``r_env =
             (rew_pnp + rew_push) · 5`` (at most 10): rew_pnp = 1 with the spam in the bin, else
@@ -269,7 +270,7 @@ class CleanupEnv(HyTLEnv):
             - Formula (default): ``F jello_pushed & F spam_in_bin``, both, in either order. Any
               co-safe formula over the propositions can be passed as ``ltl=``, e.g.
               ``F(spam_in_bin & F jello_pushed)`` to put the spam away first.
-            - ``spam_in_bin``: the spam's centre within the bin's walls (|dx| < 0.10, |dy| < 0.15
+            - ``spam_in_bin``: the spam's centre within the bin's walls (``|dx| < 0.10``, ``|dy| < 0.15``
               from the bin's centre) and below z 0.85.
             - ``jello_pushed``: the jello's centre within 0.10 m (xy) of the push target
               (−0.225, 0.15).

@@ -73,7 +73,7 @@ class HyTLNutAssemblyTask(HyTLTaskModel, NutAssembly):
     - the reward is not halved (one nut): ``(on_peg + max(stages)) · reward_scale``, at most 5.
 
     Kept from stock: reach 0.1 (1 - tanh(10 d_handle)), grasp 0.35, lift 0.35..0.5, hover +0.2
-    (1 - tanh(10 ‖peg_xy - nut_xy‖)); ``on_peg`` = |dx|, |dy| < 0.03 from the round peg, nut
+    (1 - tanh(10 ‖peg_xy - nut_xy‖)); ``on_peg`` = ``|dx|, |dy| < 0.03`` from the round peg, nut
     z < 0.85 and released: the grip site more than ~4.2 cm from the nut's centre (MAPLE's test)
     and the nut not grasped (added here: the handle is 6 cm from the centre, so MAPLE's test
     alone holds while the handle is still held). Once on
@@ -214,8 +214,8 @@ class NutAssemblyEnv(HyTLEnv):
             handle, carry the ring over the round peg, lower it and let go.
         """,
         state_dim=25,
-        objects="""the nut's position (3) and quaternion (4, xyzw), and the nut's pose in the
-            gripper frame, position (3) and quaternion (4)""",
+        objects="""nut position (3), nut quaternion (4, xyzw), nut position in the gripper frame
+            (3) and nut quaternion in the gripper frame (4, xyzw)""",
         rewards="""
             ``reward = r_env + r_aff + r_phi`` per primitive call (each term in ``info``). ``r_env =
             (on_peg + max(r_reach, r_grasp, r_lift, r_hover)) · 5`` (at most 5): r_reach = 0.1 (1 −
@@ -230,7 +230,7 @@ class NutAssemblyEnv(HyTLEnv):
               formula over the propositions can be passed as ``ltl=``.
             - ``nut_reached``: the grip site within 3 cm of the nut's handle.
             - ``nut_grasped``: robosuite's grasp check on the nut (both finger pads touching it).
-            - ``nut_on_peg``: MAPLE's success, the nut's centre within 3 cm (|dx|, |dy|) of the round
+            - ``nut_on_peg``: MAPLE's success, the nut's centre within 3 cm (``|dx|``, ``|dy|``) of the round
               peg's axis, below z 0.85, and the grip site more than ~4.2 cm from it (released).
             - Keypoints: grasp = [nut centre] (threshold 6 cm), reach = [(peg_x, peg_y, 0.95)],
               push = [].

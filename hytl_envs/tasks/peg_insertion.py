@@ -98,7 +98,7 @@ class HyTLPegInsertionTask(TableTaskModel, ManipulationEnv):
     peg's axis (:class:`PegAlignment`): t = (c - p) · n, d = ‖n × (p - c)‖, cos = n · v / ‖v‖.
     Reward ``max(reach, grasp, align, insert) · reward_scale`` (at most 5, :class:`PegStages`):
     cos_rew = 1 - tanh(3 (1 - (cos + 1) / 2)), d_rew = (1 - tanh(15 d)) cos_rew,
-    t_rew = (1 - tanh(7.5 |t|)) cos_rew (1 - tanh(15 d)). Success: d < 0.05,
+    t_rew = (1 - tanh(7.5 ``|t|``)) cos_rew (1 - tanh(15 d)). Success: d < 0.05,
     -0.05 ≤ t ≤ 0.05, cos > 0.95; the peg need not be released. Sparse reward: success ·
     ``reward_scale``.
 
@@ -258,7 +258,7 @@ class PegInsertionEnv(HyTLEnv):
         action_note="Controller goals are clipped to z ≤ 1.00 in this task (MAPLE's setting).",
         state_dim=27,
         objects="""peg position (3), peg quaternion (4, xyzw), handle − grip site (3), hole position
-            (3) and the alignment cos, t, d (see Rewards)""",
+            (3), alignment cos (1, see Rewards), alignment t (1) and alignment d (1)""",
         rewards="""
             With n the hole axis (0, −1, 0), c the hole centre, p the peg centre, v the peg axis:
             t = (c − p) · n, d = ‖n × (p − c)‖, cos = n · v / ‖v‖. ``reward = r_env + r_aff +

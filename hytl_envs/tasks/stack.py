@@ -123,8 +123,8 @@ class StackEnv(HyTLEnv):
             and a release solve it.
         """,
         state_dim=34,
-        objects="""cubeA position (3), cubeA quaternion (4), cubeB position (3), cubeB quaternion (4),
-            cubeA − grip site (3), cubeB − grip site (3), cubeB − cubeA (3)""",
+        objects="""cubeA position (3), cubeA quaternion (4, xyzw), cubeB position (3), cubeB quaternion
+            (4, xyzw), cubeA − grip site (3), cubeB − grip site (3), cubeB − cubeA (3)""",
         rewards="""
             ``reward = r_env + r_aff + r_phi`` per primitive call (each term in ``info``). ``r_env``
             is MAPLE's staged reward at the primitive's last low-level step, ``max(r_reach, r_lift,

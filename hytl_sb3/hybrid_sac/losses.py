@@ -31,7 +31,7 @@ def sampled_next_value(
     alpha_k: Tensor,
     alpha_p: Tensor,
 ) -> Tensor:
-    """The next state's soft value from one sampled next action ``h' = (k', x')`` (MAPLE):
+    """The next state's soft value from one sampled next action ``h' = (k', x')`` (MAPLE)::
 
         V(s') = Q'(s', k', x') − α_k log π_k(k'|s') − α_p log π_p(x'|s', k')
 
@@ -53,7 +53,7 @@ def exact_next_value(
     alpha_p: Tensor,
     allowed_mask: Tensor,
 ) -> Tensor:
-    """The next state's soft value as the exact expectation over the next primitive:
+    """The next state's soft value as the exact expectation over the next primitive::
 
         V(s') = Σ_k' π_k(k'|s') [Q'(s', k', x_k') − α_k log π_k(k'|s') − α_p log π_p(x_k'|s', k')]
 
@@ -96,7 +96,7 @@ def critic_loss(current_q: Tensor, target_q: Tensor) -> Tensor:
 def actor_loss(
     pi_k: Tensor, log_pi_k: Tensor, log_pi_p: Tensor, q_pi: Tensor, alpha_k: Tensor, alpha_p: Tensor
 ) -> Tensor:
-    """``J_k + J_p`` with the parameters weighted by the policy (MAPLE), exact over ``k``:
+    """``J_k + J_p`` with the parameters weighted by the policy (MAPLE), exact over ``k``::
 
         mean_B Σ_k π_k(k|s) [α_k log π_k(k|s) + α_p log π_p(x_k|s, k) − Q(s, k, x_k)]
 
@@ -121,7 +121,7 @@ def uniform_parameter_actor_loss(
     alpha_p: Tensor,
     parameter_weights: Tensor,
 ) -> Tensor:
-    """``J_k + J_p`` with every allowed primitive's parameters trained with the same weight:
+    """``J_k + J_p`` with every allowed primitive's parameters trained with the same weight::
 
         mean_B Σ_k π_k(k|s) [α_k log π_k(k|s) + ⌊α_p log π_p(x_k|s, k) − Q(s, k, x_k)⌋]
         + mean_B Σ_k u_k [α_p log π_p(x_k|s, k) − Q(s, k, x_k)]
@@ -130,6 +130,7 @@ def uniform_parameter_actor_loss(
     still follows each primitive's soft value, and a primitive it stopped choosing keeps learning.
 
     :param parameter_weights: ``(K,)`` the weights ``u`` (``1/K_allowed`` at allowed primitives)
+
     Other arguments as :func:`actor_loss`'s.
     """
     parameter_value = alpha_p * log_pi_p - q_pi
@@ -140,7 +141,7 @@ def uniform_parameter_actor_loss(
 def temperature_loss(
     log_alpha: Tensor, log_probs: Tensor, weights: Tensor, target_entropy: float
 ) -> tuple[Tensor, Tensor]:
-    """A temperature's loss, its entropy taken exactly over ``k`` (MAPLE):
+    """A temperature's loss, its entropy taken exactly over ``k`` (MAPLE)::
 
         J(α_k) = −mean_B log α_k (Σ_k π_k(k|s) log π_k(k|s) + H̄_k)
         J(α_p) = −mean_B log α_p (Σ_k v_k log π_p(x_k|s, k) + H̄_p)
@@ -169,7 +170,7 @@ def cloning_loss(
     q_pi: Tensor,
     weight: float,
 ) -> tuple[Tensor, Tensor]:
-    """Behaviour cloning of prior rows with a Q filter (Nair et al. 2018), scaled as TD3+BC:
+    """Behaviour cloning of prior rows with a Q filter (Nair et al. 2018), scaled as TD3+BC::
 
         J_bc = w · mean|Q| · mean_N 1[Q(s, k, x) ≥ V_π(s)] (−log π_k(k|s) + ‖tanh μ_k(s) − x‖²)
 
@@ -199,7 +200,7 @@ def cloning_loss(
 
 
 def planner_loss(log_probs: Tensor, advantages: Tensor) -> Tensor:
-    """The waypoint planner's REINFORCE loss over ``E`` finished episodes:
+    """The waypoint planner's REINFORCE loss over ``E`` finished episodes::
 
         J_w = −mean_E log π_w(w_1..w_n | s_0) · (R̃ − b)
 

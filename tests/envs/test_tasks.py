@@ -8,6 +8,7 @@ The contract every registered id keeps (check_env, determinism, truncation, cust
 from __future__ import annotations
 
 import importlib
+import re
 
 import gymnasium
 import numpy as np
@@ -66,6 +67,17 @@ def test_registered_with_a_gymnasium_docstring(env_id):
     assert gymnasium.spec(env_id).entry_point == ENV_IDS[env_id]
     positions = [cls.__doc__.index(section) for section in DOC_SECTIONS]
     assert positions == sorted(positions)  # every section, in the template's order
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_the_docstring_declares_the_state_size_of_the_env(env_id):
+    # The docs' task pages list the state entries from the docstring, checked to add up to this.
+    declared = re.search(r"state=Box\((\d+),\)", " ".join(entry_point_class(env_id).__doc__.split()))
+    env = gymnasium.make(env_id).unwrapped
+    try:
+        assert declared is not None and env.observation_space["state"].shape == (int(declared.group(1)),)
+    finally:
+        env.close()
 
 
 @pytest.mark.parametrize("env_id", sorted(TASKS))

@@ -1,6 +1,6 @@
 """RL Baselines3 Zoo on the flat ids with the shipped hyperparameters (marked ``integrations``:
-``pip install -e ".[rl-zoo]"``, then ``pytest -m integrations``; the README's RL Zoo block,
-which CI runs too, trains SAC)."""
+``pip install -e ".[rl-zoo]"``, then ``pytest -m integrations``; the RL Zoo block of
+``docs/recipes/rl-zoo.md``, which CI runs too, trains SAC)."""
 
 from __future__ import annotations
 
