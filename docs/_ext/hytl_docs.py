@@ -139,10 +139,10 @@ def state_layout(env_id: str, observation_text: str) -> list[StateEntry]:
     return entries
 
 
-def _table(header: tuple[str, ...], rows: list[tuple[str, ...]], widths: str = "auto") -> list[str]:
-    """An RST ``list-table``."""
-    lines = [".. list-table::", "   :header-rows: 1", f"   :widths: {widths}", ""]
-    for row in [header, *rows]:
+def _table(header: tuple[str, ...] | None, rows: list[tuple[str, ...]], widths: str = "auto") -> list[str]:
+    """An RST ``list-table`` (without a header row for ``header=None``)."""
+    lines = [".. list-table::", f"   :header-rows: {0 if header is None else 1}", f"   :widths: {widths}", ""]
+    for row in rows if header is None else [header, *rows]:
         lines += [f"   * - {row[0]}", *(f"     - {cell}" for cell in row[1:])]
     return [*lines, ""]
 
@@ -201,7 +201,7 @@ def env_page(env_id: str) -> tuple[list[str], list[Path]]:
 
     lines = [summary, ""]
     lines += _table(
-        ("", ""),
+        None,
         [
             ("Gymnasium ids", f"``{env_id}`` (hybrid action), ``{flat_id(env_id)}`` (flat action)"),
             (
