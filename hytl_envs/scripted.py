@@ -103,7 +103,10 @@ class ScriptedPolicy:
         formula = self.env.vocabulary.decode(obs["ltl"])
         if formula == TRUE:  # done: hold still (gripper held) for the rest of the episode
             return self.env.encode_action("atomic")
-        return self.act(obs["state"], wanted_propositions(formula, self.env.propositions))
+        # In float64: numpy 2 keeps ``float32 scalar + Python float`` in float32 (NEP 50) where
+        # numpy 1 widened it, so float32 arithmetic here would depend on the numpy version.
+        state = np.asarray(obs["state"], dtype=np.float64)
+        return self.act(state, wanted_propositions(formula, self.env.propositions))
 
     def act(self, state: np.ndarray, wanted: list[str]) -> Action:
         """The next primitive, given the state vector and the wanted propositions."""
