@@ -2,8 +2,9 @@
 
 torchrl's ``GymEnv`` takes the flat ids (``HyTL-Lift-Flat-v0``: a ``Box(-1, 1, (13,))``
 action) as they are; its specs pass ``check_env_specs``. ``info`` keys are read with
-``default_info_dict_reader``, given each key's spec: the envs return ``is_success`` as a numpy
-``bool_`` and ``low_level_steps`` as an ``int64``. The token ids arrive as ``int16`` (``ltl``):
+``default_info_dict_reader``, given each key's spec: the envs return ``is_success`` as a 0-d
+``bool`` array and ``low_level_steps`` as an ``int64`` (the reader needs numpy values: it reads
+their ``dtype``). The token ids arrive as ``int16`` (``ltl``):
 cast them (``DTypeCastTransform``) before a ``CatTensors`` that joins them to the float state.
 One torch thread, as ``hytl-train`` (small networks on a shared CPU).
 

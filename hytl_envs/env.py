@@ -20,7 +20,7 @@ robosuite is imported lazily (inside methods), so importing this module stays ch
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from typing import Any, ClassVar, SupportsFloat
 
 import gymnasium
@@ -55,6 +55,23 @@ ROBOT_STATE_DIM = ROBOT_STATE.stop
 #: practice; the state is clipped to it so that ``observation_space.contains(obs)`` always holds.
 STATE_BOUND = 10.0
 
+#: The keys of every ``info``, at :meth:`HyTLEnv.reset` and at every :meth:`HyTLEnv.step`
+#: (what each holds: :data:`hytl_envs.tasks.docstring.INFO`).
+INFO_KEYS = (
+    "r_env",
+    "r_aff",
+    "r_phi",
+    "affordance",
+    "label_vector",
+    "ltl",
+    "primitive",
+    "primitive_reached",
+    "low_level_steps",
+    "episode_low_level_steps",
+    "is_success",
+    "eef_pos",
+)
+
 #: What :attr:`HyTLEnv.low_level_observer` is called with: the command being executed (``None``
 #: at reset) and the episode's low-level steps so far.
 LowLevelObserver = Callable[[PrimitiveCommand | None, int], None]
@@ -75,18 +92,13 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     stays ``True``; a formula that progresses to false terminates the episode with
     ``r_phi = -reward_phi``. A primitive runs to its own end even where it overruns the
     episode budget (as in MAPLE), and the episode is then truncated. Every primitive takes at
-    least one low-level step. ``info`` carries
-    ``r_env``, ``r_aff``, ``r_phi`` (summing to the reward), ``affordance``, ``labels`` (the
-    set of true propositions after the call), ``ltl`` (the progressed formula as text),
-    ``primitive`` (its name), ``primitive_reached``, ``low_level_steps`` (this call),
-    ``episode_low_level_steps``, ``is_success`` (the formula became true) and ``eef_pos``;
-    :meth:`reset`'s ``info`` has ``labels``, ``ltl``, ``eef_pos``, ``is_success`` (``False``)
-    and both step counts (0), so that a vector env's merged ``info`` always has them. The
-    numeric values are numpy scalars of one dtype each, which array-based readers (torchrl's
-    info reader, Gymnasium's vector envs) need: ``float64`` (``r_env``, ``r_aff``, ``r_phi``,
-    ``affordance``), ``int64`` (the step counts), ``bool_`` (``is_success``,
-    ``primitive_reached``), and ``eef_pos`` a ``float64`` array of 3. Not numeric: ``labels`` (a
-    set of names), ``ltl`` and ``primitive`` (text). The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
+    least one low-level step. ``info`` has the same keys (:data:`INFO_KEYS`) at :meth:`reset`
+    and at every step, each value an array or a numpy scalar of one dtype (a vector env merges
+    them into typed arrays, a Minari ``DataCollector`` records them), except ``ltl`` and
+    ``primitive``, which are text; the task's docstring lists them (section *Info*). The
+    propositions that hold are ``info["label_vector"]``, booleans in :attr:`propositions`'
+    order (:meth:`label_names` turns one into names). The state vector is clipped to
+    ±:data:`STATE_BOUND` (never reached in practice).
 
     The numeric arguments are checked before the robosuite model is built: ``reward_phi``,
     ``affordance_penalty`` and ``control_freq`` must be finite real numbers (``control_freq``
@@ -276,6 +288,32 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         """The set of the task's propositions that hold in the current state."""
         return self._sim_env.labels()
 
+    def label_vector(self, labels: Collection[str]) -> np.ndarray:
+        """``labels`` as a ``bool`` array over :attr:`propositions`, in their order: what
+        ``info["label_vector"]`` holds.
+
+        Raises:
+            ValueError: for a name that is not one of the task's propositions.
+        """
+        unknown = sorted(set(labels) - set(self.propositions))
+        if unknown:
+            raise ValueError(f"unknown proposition(s) {unknown}; the task's are {list(self.propositions)}")
+        return np.array([name in labels for name in self.propositions], dtype=np.bool_)
+
+    def label_names(self, label_vector: Sequence[bool] | np.ndarray) -> set[str]:
+        """The names of the propositions that a :meth:`label_vector` (``info["label_vector"]``,
+        or a row of a recorded dataset's) marks true.
+
+        Raises:
+            ValueError: for a vector that is not one value per proposition.
+        """
+        values = np.asarray(label_vector)
+        if values.shape != (len(self.propositions),):
+            raise ValueError(
+                f"a label vector has one value per proposition {list(self.propositions)}, got shape {values.shape}"
+            )
+        return {name for name, holds in zip(self.propositions, values.tolist(), strict=True) if holds}
+
     def keypoints(self) -> dict[str, list[np.ndarray]]:
         """Affordance keypoints, ``{"reach": [...], "grasp": [...], "push": [...]}`` (world)."""
         return as_keypoint_lists(self._sim_env.keypoints())
@@ -350,14 +388,9 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self._progressed = self.formula
         self._episode_steps = 0
         self._needs_reset = False
-        info = {
-            "labels": self.labels(),
-            "ltl": str(self._progressed),
-            "low_level_steps": np.int64(0),
-            "episode_low_level_steps": np.int64(0),
-            "is_success": np.bool_(False),
-            "eef_pos": self._arm.eef_pos(),
-        }
+        # Neutral values for what only a primitive call gives, so that reset and step infos have
+        # one structure (a vector env's merged arrays, a Minari dataset's recorded infos).
+        info = self._info(labels=self.labels(), primitive="", success=False)
         if self.low_level_observer is not None:
             self.low_level_observer(None, 0)
         return self._observation(), info
@@ -402,20 +435,17 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         r_env = float(self._sim_env.reward())  # the model's shaped reward (reward scale 5)
         r_aff = -self.affordance_penalty * (1.0 - affordance)
         r_phi = self.reward_phi if success else (-self.reward_phi if violated else 0.0)
-        info = {
-            "r_env": np.float64(r_env),
-            "r_aff": np.float64(r_aff),
-            "r_phi": np.float64(r_phi),
-            "affordance": np.float64(affordance),
-            "labels": labels,
-            "ltl": str(self._progressed),
-            "primitive": command.name,
-            "primitive_reached": np.bool_(result.reached),
-            "low_level_steps": np.int64(result.low_level_steps),
-            "episode_low_level_steps": np.int64(self._episode_steps),
-            "is_success": np.bool_(success),
-            "eef_pos": self._arm.eef_pos(),
-        }
+        info = self._info(
+            labels=labels,
+            primitive=command.name,
+            success=success,
+            reached=result.reached,
+            low_level_steps=result.low_level_steps,
+            r_env=r_env,
+            r_aff=r_aff,
+            r_phi=r_phi,
+            affordance=affordance,
+        )
         return self._observation(), r_env + r_aff + r_phi, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
@@ -510,6 +540,44 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             )
         self.vocabulary.encode(formula, self.max_len)  # raises if longer than max_len
         return formula
+
+    def _info(
+        self,
+        *,
+        labels: Collection[str],
+        primitive: str,
+        success: bool,
+        reached: bool = False,
+        low_level_steps: int = 0,
+        r_env: float = 0.0,
+        r_aff: float = 0.0,
+        r_phi: float = 0.0,
+        affordance: float = 0.0,
+    ) -> dict[str, Any]:
+        """The ``info`` of a reset (the defaults) or a step, in :data:`INFO_KEYS`' order.
+
+        Numbers are numpy scalars (``float64``, ``int64``), which Gymnasium's vector envs keep
+        as typed arrays and torchrl's info reader needs (it reads ``value.dtype``); the flags
+        are 0-d ``bool`` arrays, because Gymnasium's info merge turns a ``numpy.bool_`` into an
+        object array and torchrl's reader refuses a Python ``bool``.
+        """
+        return {
+            "r_env": np.float64(r_env),
+            "r_aff": np.float64(r_aff),
+            "r_phi": np.float64(r_phi),
+            "affordance": np.float64(affordance),
+            "label_vector": self.label_vector(labels),
+            "ltl": str(self._progressed),
+            "primitive": primitive,
+            "primitive_reached": np.array(bool(reached)),
+            "low_level_steps": np.int64(low_level_steps),
+            "episode_low_level_steps": np.int64(self._episode_steps),
+            "is_success": np.array(bool(success)),
+            "eef_pos": self._eef_pos(),
+        }
+
+    def _eef_pos(self) -> np.ndarray:
+        return self._arm.eef_pos()
 
     def _observation(self) -> dict[str, np.ndarray]:
         state = np.concatenate([self._sim_env.robot_observation(), self._object_state()])

@@ -85,6 +85,7 @@ class FakeHyTLEnv(HyTLEnv):
         )
         self._state = np.zeros(ROBOT_STATE_DIM + 1, np.float32)
         self._progressed = self.formula
+        self._episode_steps = 0
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -94,14 +95,8 @@ class FakeHyTLEnv(HyTLEnv):
         self._state[OBJECT_STATE] = self.np_random.uniform(-0.8, 0.8)
         self.formula = parse("F a" if self.np_random.integers(2) else "F b")
         self._progressed = self.formula
-        info = {
-            "labels": set(),
-            "ltl": str(self.formula),
-            "low_level_steps": np.int64(0),
-            "episode_low_level_steps": np.int64(0),
-            "is_success": np.bool_(False),
-            "eef_pos": self._eef_pos(),
-        }
+        self._episode_steps = 0
+        info = self._info(labels=set(), primitive="", success=False)
         return self._observe(), info
 
     def step(
@@ -114,20 +109,17 @@ class FakeHyTLEnv(HyTLEnv):
         success = self._progressed == TRUE
         r_env = 1.0 - abs(float(params[0]) - float(self._state[OBJECT_STATE][0]))
         r_phi = self.reward_phi if success else 0.0
-        info = {
-            "r_env": np.float64(r_env),
-            "r_aff": np.float64(0.0),
-            "r_phi": np.float64(r_phi),
-            "affordance": np.float64(1.0),
-            "labels": labels,
-            "ltl": str(self._progressed),
-            "primitive": name,
-            "primitive_reached": np.bool_(True),
-            "low_level_steps": np.int64(LOW_LEVEL_STEPS[name]),
-            "episode_low_level_steps": np.int64(LOW_LEVEL_STEPS[name]),  # one call per episode
-            "is_success": np.bool_(success),
-            "eef_pos": self._eef_pos(),
-        }
+        self._episode_steps = LOW_LEVEL_STEPS[name]  # one call per episode
+        info = self._info(
+            labels=labels,
+            primitive=name,
+            success=success,
+            reached=True,
+            low_level_steps=LOW_LEVEL_STEPS[name],
+            r_env=r_env,
+            r_phi=r_phi,
+            affordance=1.0,
+        )
         return self._observe(), r_env + r_phi, True, False, info
 
     def _eef_pos(self) -> np.ndarray:

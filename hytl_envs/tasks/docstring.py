@@ -33,6 +33,27 @@ Runs the whole budget of ``horizon`` (150) low-level steps (truncated), as MAPLE
 episodes: success (``info["is_success"]``, which then stays ``True``) does not end it
 unless ``terminate_on_success=True``. Terminated when the formula progresses to false."""
 
+#: The *Info* section of every task's docstring: what each of :data:`hytl_envs.env.INFO_KEYS` holds.
+INFO = """\
+The same keys after :meth:`reset` and after every step (``hytl_envs.env.INFO_KEYS``), so that
+a vector env merges them into one typed array per key and Minari's
+``DataCollector(record_infos=True)`` records them:
+
+- ``r_env``, ``r_aff``, ``r_phi``: the reward's three terms (``float64``, summing to it);
+- ``affordance``: the primitive's affordance score in [0, 1] (``float64``);
+- ``label_vector``: the propositions that hold, a ``bool`` array with one value per proposition
+  in ``env.unwrapped.propositions``' order (``env.unwrapped.label_names(vector)`` gives the
+  names);
+- ``ltl``: the progressed formula, as text; ``primitive``: the primitive's name;
+- ``primitive_reached``: whether the primitive reached its target; ``is_success``: whether the
+  formula is true (each a 0-d ``bool`` array: ``bool(info["is_success"])``);
+- ``low_level_steps``: this call's low-level control steps; ``episode_low_level_steps``: the
+  episode's so far (``int64``);
+- ``eef_pos``: the grip site's position (``float64`` array of 3, world frame).
+
+After :meth:`reset`, where no primitive has run: ``r_env``, ``r_aff``, ``r_phi`` and
+``affordance`` are 0, ``primitive`` is ``""``, both flags are false and both counts are 0."""
+
 _ARGUMENTS = """\
 See :class:`hytl_envs.env.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``,
 ``control_freq``, ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``,
@@ -55,7 +76,7 @@ def env_docstring(
     """The Gymnasium docstring of a task env, its sections in Gymnasium's order.
 
     The task gives what is its own; the rest (the action space, the robot part of the state,
-    ``r_aff`` and ``r_phi``, the robot's start, the episode end, the arguments) is the same
+    ``r_aff`` and ``r_phi``, the robot's start, the episode end, the info, the arguments) is the same
     in every task and written once here.
 
     Args:
@@ -79,6 +100,7 @@ def env_docstring(
         "Rewards": f"{inspect.cleandoc(rewards)}\n{_AFFORDANCE_AND_FORMULA_REWARDS}",
         "Starting State": f"{_STARTING_ROBOT}\n{inspect.cleandoc(starting_state)}",
         "Episode End": _EPISODE_END,
+        "Info": INFO,
         "Arguments": _ARGUMENTS,
         "Task specification": specification,
         "Differences from MAPLE": differences,

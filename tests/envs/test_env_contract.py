@@ -11,11 +11,27 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+from hytl_envs.env import INFO_KEYS
 from hytl_envs.ltl import FALSE, TRUE, Formula, parse
 from hytl_envs.registration import ENV_IDS
 from hytl_envs.wrappers import FlattenHybridAction
 
-INFO_KEYS = {"r_env", "r_aff", "r_phi", "labels", "ltl", "primitive", "low_level_steps", "is_success"}
+#: Every ``info`` key, at reset and at every step, in order, and the type of its value (flags are
+#: 0-d ``bool`` arrays; see ``HyTLEnv._info`` for why).
+INFO_TYPES = {
+    "r_env": np.float64,
+    "r_aff": np.float64,
+    "r_phi": np.float64,
+    "affordance": np.float64,
+    "label_vector": np.ndarray,
+    "ltl": str,
+    "primitive": str,
+    "primitive_reached": np.ndarray,
+    "low_level_steps": np.int64,
+    "episode_low_level_steps": np.int64,
+    "is_success": np.ndarray,
+    "eef_pos": np.ndarray,
+}
 
 
 @pytest.fixture(scope="module", params=sorted(ENV_IDS))
@@ -72,9 +88,10 @@ def test_steps_keep_the_contract(env):
     for _ in range(4):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert env.observation_space.contains(obs)
-        assert set(info) >= INFO_KEYS
+        assert list(info) == list(INFO_TYPES)
         assert info["primitive"] in env.primitive_names
-        assert info["labels"] <= set(env.propositions)
+        assert info["label_vector"].shape == (len(env.propositions),)
+        assert env.label_names(info["label_vector"]) == env.labels()
         assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
         assert info["r_aff"] <= 0.0
         assert info["is_success"] == (parse(info["ltl"]) == TRUE)
@@ -85,6 +102,38 @@ def test_steps_keep_the_contract(env):
         if terminated or truncated:
             break
     assert info["episode_low_level_steps"] == total
+
+
+def test_reset_and_step_infos_have_the_same_typed_keys(env):
+    _, reset_info = env.reset(seed=5)
+    env.action_space.seed(5)
+    step_info = env.step(env.action_space.sample())[4]
+    assert list(reset_info) == list(step_info) == list(INFO_TYPES) == list(INFO_KEYS)
+    for info in (reset_info, step_info):
+        for key, value in info.items():
+            assert type(value) is INFO_TYPES[key], (key, type(value))
+            assert np.asarray(value).dtype != object, key
+        assert info["is_success"].shape == info["primitive_reached"].shape == ()
+        assert info["is_success"].dtype == info["primitive_reached"].dtype == np.bool_
+        assert info["label_vector"].dtype == np.bool_ and info["label_vector"].shape == (len(env.propositions),)
+        assert info["eef_pos"].dtype == np.float64 and info["eef_pos"].shape == (3,)
+    # What only a primitive call gives is neutral after a reset.
+    assert [reset_info[key] for key in ("r_env", "r_aff", "r_phi", "affordance")] == [0.0] * 4
+    assert reset_info["primitive"] == "" and step_info["primitive"] in env.primitive_names
+    assert not reset_info["is_success"] and not reset_info["primitive_reached"]
+    assert reset_info["low_level_steps"] == reset_info["episode_low_level_steps"] == 0
+    assert step_info["low_level_steps"] == step_info["episode_low_level_steps"] >= 1
+
+
+def test_label_vectors_follow_the_propositions_order(env):
+    last = env.propositions[-1]
+    vector = env.label_vector({last})
+    assert vector.tolist() == [name == last for name in env.propositions]
+    assert env.label_names(vector) == {last} and env.label_names(env.label_vector(set())) == set()
+    with pytest.raises(ValueError, match="unknown proposition"):
+        env.label_vector({"not_a_proposition"})
+    with pytest.raises(ValueError, match="one value per proposition"):
+        env.label_names([True] * (len(env.propositions) + 1))
 
 
 def test_seeded_determinism(env):

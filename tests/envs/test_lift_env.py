@@ -77,14 +77,16 @@ def test_grasp_then_lift_satisfies_formula(env, seed):
     obs, _ = env.reset(seed=seed)
     cube = obs["state"][CUBE].copy()
     obs, reward, terminated, truncated, info = grasp_cube(env, obs)
-    assert info["labels"] == {"cube_grasped"}
+    assert env.propositions == ("cube_grasped", "cube_lifted")
+    np.testing.assert_array_equal(info["label_vector"], [True, False])
+    assert env.label_names(info["label_vector"]) == {"cube_grasped"}
     assert info["ltl"] == "F cube_lifted"
     assert info["r_aff"] == 0.0  # the target is the grasp keypoint
     assert info["primitive_reached"] and not terminated
     np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(parse("F cube_lifted"), 32))
 
     obs, reward, terminated, truncated, info = env.step(env.encode_action("reach", target=cube + ABOVE))
-    assert info["labels"] == {"cube_grasped", "cube_lifted"}
+    assert env.label_names(info["label_vector"]) == {"cube_grasped", "cube_lifted"}
     assert obs["state"][CUBE][2] > cube[2] + 0.04
     assert env.progressed_formula == TRUE and info["ltl"] == "true"
     assert not terminated and not truncated and info["is_success"]  # success does not end it
@@ -97,7 +99,7 @@ def test_grasp_then_lift_satisfies_formula(env, seed):
     while not truncated:
         obs, reward, terminated, truncated, info = env.step(env.encode_action("atomic"))
         assert not terminated and info["is_success"] and info["ltl"] == "true" and info["r_phi"] == 1.0
-        assert info["labels"] == {"cube_grasped", "cube_lifted"}  # the hold keeps it up
+        assert env.label_names(info["label_vector"]) == {"cube_grasped", "cube_lifted"}  # the hold keeps it up
         np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(TRUE, 32))
     assert info["episode_low_level_steps"] == env.horizon
 
@@ -146,7 +148,7 @@ def test_release_opens_gripper_and_drops_cube():
         assert opening > opening_held + 0.01
         resting = 0.80 + env.sim_env.cube.size[2]  # the cube's centre when it rests on the table
         assert obs["state"][CUBE][2] == pytest.approx(resting, abs=0.005)
-        assert info["labels"] == set()
+        assert env.label_names(info["label_vector"]) == set()
         assert not terminated and info["is_success"]
     finally:
         env.close()

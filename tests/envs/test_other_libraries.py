@@ -21,16 +21,18 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from hytl_envs.registration import ENV_IDS, FLAT_ENV_IDS, flat_id
 from hytl_envs.wrappers import FlattenHybridAction
 
-#: The dtype of every numeric ``info`` value, at reset and at a step.
-INFO_DTYPES = {
+#: The dtype of each ``info`` array of a vector env (the text keys, ``ltl`` and ``primitive``, aside).
+VECTOR_INFO_DTYPES = {
     "r_env": np.float64,
     "r_aff": np.float64,
     "r_phi": np.float64,
     "affordance": np.float64,
+    "label_vector": np.bool_,
+    "primitive_reached": np.bool_,
     "low_level_steps": np.int64,
     "episode_low_level_steps": np.int64,
     "is_success": np.bool_,
-    "primitive_reached": np.bool_,
+    "eef_pos": np.float64,
 }
 
 
@@ -87,19 +89,23 @@ def test_sb3_checker_fails_on_the_hybrid_id_and_the_docs_point_to_the_flat_one()
         assert "HyTL-<Task>-Flat-v0" in docstring and "check_env" in docstring
 
 
-def test_numeric_info_values_have_one_dtype(flat_env) -> None:
-    _, reset_info = flat_env.reset(seed=0)
-    flat_env.action_space.seed(0)
-    step_infos = [flat_env.step(flat_env.action_space.sample())[4] for _ in range(3)]
-    for info in [reset_info, *step_infos]:
-        for key, dtype in INFO_DTYPES.items():
-            if key in info:
-                assert type(info[key]) is dtype, (key, type(info[key]))
-        assert info["eef_pos"].dtype == np.float64 and info["eef_pos"].shape == (3,)
-        assert isinstance(info["labels"], set) and isinstance(info["ltl"], str)
-    assert reset_info["low_level_steps"] == reset_info["episode_low_level_steps"] == 0
-    assert set(INFO_DTYPES) <= set(step_infos[0])
-    assert isinstance(step_infos[0]["primitive"], str)
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_vector_infos_keep_their_dtypes(mode) -> None:
+    # horizon 3: a sub-env resets within the steps, so reset and step infos are merged together
+    vector_env = gymnasium.make_vec("HyTL-Lift-Flat-v0", num_envs=2, vectorization_mode=mode, horizon=3)
+    try:
+        _, reset_infos = vector_env.reset(seed=0)
+        vector_env.action_space.seed(0)
+        step_infos = [vector_env.step(vector_env.action_space.sample())[4] for _ in range(3)]
+    finally:
+        vector_env.close()
+    keys = {*VECTOR_INFO_DTYPES, "ltl", "primitive"}
+    for infos in [reset_infos, *step_infos]:
+        assert set(infos) == keys | {f"_{key}" for key in keys}  # and each key's mask
+        for key, dtype in VECTOR_INFO_DTYPES.items():
+            assert infos[key].dtype == dtype and len(infos[key]) == 2, (key, infos[key].dtype)
+        assert infos["label_vector"].shape == (2, 2) and infos["eef_pos"].shape == (2, 3)
+        assert isinstance(np.mean(infos["is_success"]), np.floating)  # an object array gives a bool
 
 
 def test_vector_info_has_low_level_steps_when_every_sub_env_resets() -> None:

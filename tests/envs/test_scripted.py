@@ -50,7 +50,8 @@ def test_cleanup_follows_the_formulas_order(ltl, first):
         seen = []
         while True:
             obs, _, terminated, truncated, info = env.step(policy(obs))
-            seen.extend(name for name in sorted(info["labels"]) if name not in seen)
+            labels = env.unwrapped.label_names(info["label_vector"])
+            seen.extend(name for name in sorted(labels) if name not in seen)
             if terminated or truncated:
                 break
         assert info["is_success"] and seen[0] == first

@@ -40,6 +40,7 @@ DOC_SECTIONS = (
     "## Rewards",
     "## Starting State",
     "## Episode End",
+    "## Info",
     "## Arguments",
     "## Task specification",
     "## Differences from MAPLE",
@@ -76,7 +77,7 @@ def test_interface_matches_the_spec(envs, env_id):
     assert env.formula == parse(formula)
     assert env.observation_space["state"].shape == (state_dim,)
     obs, info = env.reset(seed=3)
-    assert info["labels"] == set() and info["ltl"] == formula
+    assert env.label_names(info["label_vector"]) == set() and info["ltl"] == formula
     model = env.sim_env
     for name, points in model.keypoints().items():
         np.testing.assert_allclose(env.keypoints()[name], points)
@@ -108,7 +109,7 @@ def test_stack_cube_on_cube_progresses_after_the_grasp():
         place(env, model.cubeA, b + np.array([0.0, 0.0, 0.045 - 0.001]))
         assert env.labels() == {"cube_stacked"}  # released on B
         _, reward, terminated, _, info = env.step(env.encode_action("atomic"))
-        assert info["labels"] == {"cube_stacked"} and not terminated and info["is_success"]
+        assert env.label_names(info["label_vector"]) == {"cube_stacked"} and not terminated and info["is_success"]
         assert info["r_env"] == pytest.approx(7.5, abs=0.01)
         assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
     finally:
@@ -130,14 +131,15 @@ def test_cleanup_custom_order(ltl, first, after_first):
         env.reset(seed=1)
         place(env, env.sim_env.spam, np.array([-0.25, -0.175, 0.84]))  # in the bin
         obs, _, terminated, _, info = env.step(env.encode_action("atomic"))
-        assert first in info["labels"] and "jello_pushed" not in info["labels"]
+        labels = env.label_names(info["label_vector"])
+        assert first in labels and "jello_pushed" not in labels
         assert info["ltl"] == after_first
         assert terminated == (after_first == "false")
         np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(parse(after_first), 32))
         if not terminated:
             place(env, env.sim_env.jello, np.array([-0.225, 0.15, 0.816]))
             _, _, terminated, _, info = env.step(env.encode_action("atomic"))
-            assert info["labels"] >= {"jello_pushed"}
+            assert env.label_names(info["label_vector"]) >= {"jello_pushed"}
             # the spam is still in the bin: every order is now satisfied
             assert parse(info["ltl"]) == TRUE and not terminated and info["is_success"]
     finally:

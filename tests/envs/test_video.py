@@ -80,7 +80,7 @@ def test_one_captioned_frame_per_low_level_step_and_reset(env, tmp_path):
     for end, info in zip(ends, infos, strict=True):
         lines = recorder.captions[end].splitlines()
         assert f"LTL: {info['ltl']}" in lines
-        labels = ", ".join(sorted(info["labels"])) or "none"
+        labels = ", ".join(sorted(base.label_names(info["label_vector"]))) or "none"
         assert lines[-1] == f"labels: {labels}"
     assert recorder.captions[0].splitlines()[2] == f"LTL: {base.formula}"
     assert all(len(caption.splitlines()) == CAPTION_LINES for caption in recorder.captions)
