@@ -10,7 +10,8 @@ the rendered image, in Pillow's default font, with
 
 - a header: ``episode k · step s/H · success at step t`` (in green) or ``· failure`` (in red):
   the episode's number in the recording, its low-level steps so far against its budget
-  (``horizon``), and its outcome, the step at which the env judged it a success (the end of the
+  (``horizon``; the last primitive, which runs to its end past the budget, counts on as
+  ``150+4/150``), and its outcome, the step at which the env judged it a success (the end of the
   first primitive call after which the formula is ``true``), shown on every frame of the episode;
 - the primitive and its decoded command, in world coordinates (m, rad): ``reach to (x, y, z)``,
   ``grasp at (x, y, z), yaw 0.40``, ``push from (x, y, z) by (dx, dy, dz), yaw 0.40``,
@@ -88,11 +89,13 @@ _ELLIPSIS = "…"
 _COMMAND_WORDS = r"\([^)]*\)\S*|(?:yaw|gripper) \S+|\S+"
 
 
-def check_video_path(path: str | Path) -> Path:
+def check_video_path(path: str | Path, make_folder: bool = False) -> Path:
     """``path`` as a :class:`~pathlib.Path` if a video can be written there, else ``ValueError``.
 
     Call it before running episodes: it refuses a suffix other than ``.gif`` or ``.mp4``, an
     ``.mp4`` when the ``ffmpeg`` program is not on the PATH, and a folder that does not exist.
+    With ``make_folder``, a missing folder is created instead, once the name and ffmpeg have
+    passed (a refused video leaves no folder behind).
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -103,6 +106,8 @@ def check_video_path(path: str | Path) -> Path:
         raise ValueError(
             f"cannot write {str(path)!r}: an MP4 needs the ffmpeg program on the PATH; ask for a .gif instead"
         )
+    if make_folder:
+        path.parent.mkdir(parents=True, exist_ok=True)
     if not path.parent.is_dir():
         raise ValueError(f"cannot write {str(path)!r}: the folder {str(path.parent)!r} does not exist")
     return path
@@ -324,7 +329,7 @@ class VideoRecorder:
     def _band_lines(self, record: _Record, success_at: int | None) -> tuple[list[str], str]:
         """The band's lines (the header first) and the header's outcome part."""
         outcome = "failure" if success_at is None else f"success at step {success_at}"
-        header = f"episode {record.episode} · step {record.steps}/{record.horizon} · "
+        header = f"episode {record.episode} · step {_step_count(record.steps, record.horizon)} · "
         return [header + outcome, *record.lines], outcome
 
     def _font_for(self, width: int) -> Any:
@@ -361,6 +366,14 @@ class VideoRecorder:
         for index, line in enumerate(lines[1:], start=1):
             draw.text((margin, top + index * line_height), line, fill=_TEXT_COLOUR, font=font)
         return canvas
+
+
+def _step_count(steps: int, horizon: int) -> str:
+    """``steps`` against the episode budget: ``12/150``, and ``150+4/150`` for the steps of a last
+    primitive that runs on past the budget (MAPLE's rule: a primitive is never cut midway)."""
+    if steps <= horizon:
+        return f"{steps}/{horizon}"
+    return f"{horizon}+{steps - horizon}/{horizon}"
 
 
 def _video_palette(render: Image.Image) -> Image.Image:

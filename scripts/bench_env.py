@@ -24,6 +24,7 @@ Usage::
 
     python scripts/bench_env.py                  # all five tasks + the vector-env comparison
     python scripts/bench_env.py --steps 1000 --tasks HyTL-Lift-v0 --vec-seconds 0
+    python scripts/bench_env.py --tasks --vec-seconds 20   # the vector-env comparison alone
 """
 
 from __future__ import annotations
@@ -289,34 +290,37 @@ def main() -> None:
     args = parser.parse_args()
     if args.vec_seconds < 0:
         parser.error(f"--vec-seconds must be 0 (skip) or more, got {args.vec_seconds}")
+    if not args.tasks and args.vec_seconds == 0:
+        parser.error("nothing to benchmark: name --tasks, or give --vec-seconds above 0")
     quiet_robosuite(verbose=args.verbose)
     load_before = os.getloadavg()
 
     rows = [(env_id, bench(env_id, args.steps, args.resets, args.seed)) for env_id in args.tasks]
 
-    print(
-        f"\nlow-level control steps/s at 10 Hz, >= {args.steps} steps each (load avg before {load_before[0]:.2f})"
-    )
-    header = (
-        f"{'task':<22}{'sub':>4}{'HyTL':>9}{'stock':>9}{'raw limit':>11}"
-        f"{'HyTL/stock':>12}{'HyTL/limit':>12}{'reset':>9}{'stock':>9}{'hard':>9}{'build':>8}{'stock':>8}"
-    )
-    print(header)
-    print("-" * len(header))
-    for env_id, row in rows:
+    if rows:  # none for --tasks alone (the vector-env comparison only)
         print(
-            f"{env_id:<22}{row['substeps']:>4}{row['hytl_steps_per_s']:>9.1f}{row['stock_steps_per_s']:>9.1f}"
-            f"{row['raw_steps_per_s']:>11.1f}"
-            f"{row['hytl_steps_per_s'] / row['stock_steps_per_s']:>11.2f}x"
-            f"{row['hytl_steps_per_s'] / row['raw_steps_per_s']:>12.1%}"
-            f"{row['hytl_reset_ms']:>7.2f}ms{row['stock_reset_ms']:>7.2f}ms{row['stock_hard_reset_ms']:>7.0f}ms"
-            f"{row['hytl_construct_s']:>7.2f}s{row['stock_construct_s']:>7.2f}s"
+            f"\nlow-level control steps/s at 10 Hz, >= {args.steps} steps each (load avg before {load_before[0]:.2f})"
         )
-    print(
-        "HyTL: random primitives, fast loop; stock: robosuite env.step, random actions; raw limit: "
-        "mj_step on the same model / substeps.\nTargets: HyTL/stock >= 3x, HyTL/limit >= 50 %, "
-        "HyTL reset <= 5 ms (reset: median; hard: stock hard_reset=True; build: construction)."
-    )
+        header = (
+            f"{'task':<22}{'sub':>4}{'HyTL':>9}{'stock':>9}{'raw limit':>11}"
+            f"{'HyTL/stock':>12}{'HyTL/limit':>12}{'reset':>9}{'stock':>9}{'hard':>9}{'build':>8}{'stock':>8}"
+        )
+        print(header)
+        print("-" * len(header))
+        for env_id, row in rows:
+            print(
+                f"{env_id:<22}{row['substeps']:>4}{row['hytl_steps_per_s']:>9.1f}{row['stock_steps_per_s']:>9.1f}"
+                f"{row['raw_steps_per_s']:>11.1f}"
+                f"{row['hytl_steps_per_s'] / row['stock_steps_per_s']:>11.2f}x"
+                f"{row['hytl_steps_per_s'] / row['raw_steps_per_s']:>12.1%}"
+                f"{row['hytl_reset_ms']:>7.2f}ms{row['stock_reset_ms']:>7.2f}ms{row['stock_hard_reset_ms']:>7.0f}ms"
+                f"{row['hytl_construct_s']:>7.2f}s{row['stock_construct_s']:>7.2f}s"
+            )
+        print(
+            "HyTL: random primitives, fast loop; stock: robosuite env.step, random actions; raw limit: "
+            "mj_step on the same model / substeps.\nTargets: HyTL/stock >= 3x, HyTL/limit >= 50 %, "
+            "HyTL reset <= 5 ms (reset: median; hard: stock hard_reset=True; build: construction)."
+        )
     if args.vec_seconds > 0:
         single, vectorised, efficiency = bench_vec(args.vec_task, args.workers, args.vec_seconds, args.seed)
         print(

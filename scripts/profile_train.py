@@ -8,8 +8,10 @@ intermediate checkpoint, and splits the wall-clock into
 
 - env: ``HyTLEnv.step`` and ``HyTLEnv.reset`` (primitives, physics, labels, observation);
 - gradient steps: ``HybridSAC.train`` (replay sampling, forward, backward, optimizer);
-- elsewhere: everything else (action prediction, replay insertion, waypoints, callbacks,
-  logger, VecEnv plumbing, set-up and the final save);
+- the rest of the epoch: the rest of ``HybridSAC.learn`` (action prediction, replay
+  insertion, waypoints, callbacks, logger, VecEnv plumbing);
+- one-off set-up and final save: everything outside ``learn`` (imports, env constructions,
+  the model's build, the run folder and the final save);
 
 then prints the functions that take the most time by themselves.
 
@@ -34,11 +36,18 @@ from hytl_sb3.presets import PRESETS
 
 
 def parts() -> dict[str, list[Any]]:
-    """The functions whose cumulative time makes up each part (none calls another)."""
+    """The functions whose cumulative time makes up each part within the epoch (none calls another)."""
     from hytl_envs.env import HyTLEnv
     from hytl_sb3.hybrid_sac import HybridSAC
 
     return {"env": [HyTLEnv.step, HyTLEnv.reset], "gradient steps": [HybridSAC.train]}
+
+
+def epoch() -> list[Any]:
+    """The function whose cumulative time is the epoch: SB3's ``learn`` (set-up and save are outside)."""
+    from hytl_sb3.hybrid_sac import HybridSAC
+
+    return [HybridSAC.learn]
 
 
 def cumulative(stats: pstats.Stats, functions: list[Any]) -> tuple[float, int]:
@@ -87,13 +96,15 @@ def main() -> None:
     profiled_total = stats.total_tt  # type: ignore[attr-defined]
     print(f"\nhytl-train --env {args.env} --algo {args.algo} --steps {args.steps} "
           f"--learning-starts {args.learning_starts} --threads {args.threads}: {total:.1f} s wall-clock")  # fmt: skip
-    accounted = 0.0
+    in_epoch, _ = cumulative(stats, epoch())
+    shares = {}
     for label, functions in parts().items():
         seconds, calls = cumulative(stats, functions)
-        accounted += seconds
-        print(f"  {label:<15}{seconds:8.2f} s  {seconds / profiled_total:6.1%}  ({calls} calls)")
-    elsewhere = profiled_total - accounted
-    print(f"  {'elsewhere':<15}{elsewhere:8.2f} s  {elsewhere / profiled_total:6.1%}")
+        shares[f"{label} ({calls} calls)"] = seconds
+    shares["rest of the epoch"] = in_epoch - sum(shares.values())
+    shares["set-up and final save"] = profiled_total - in_epoch
+    for label, seconds in shares.items():
+        print(f"  {label:<32}{seconds:8.2f} s  {seconds / profiled_total:6.1%}")
     print("  (shares of the profiled time; cProfile's own overhead inflates Python-heavy parts)\n")
     stats.sort_stats("tottime").print_stats(args.top)
 

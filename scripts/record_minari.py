@@ -132,7 +132,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=positive_int, default=10)
     parser.add_argument("--first-seed", type=int, default=0, help="episode i resets with this + i")
     parser.add_argument("--dataset-id", help="Minari's namespace/name-vN (default hytl/<task>/scripted-v0)")
-    parser.add_argument("--ltl", type=formula, default=None, help="a custom formula over the task's propositions")
+    parser.add_argument(
+        "--ltl", type=formula, default=None, help="a custom formula over the task's propositions"
+    )
     parser.add_argument("--author", help="the dataset's author (default: the project's authors)")
     parser.add_argument("--author-email")
     parser.add_verbose()
@@ -151,7 +153,9 @@ def main() -> None:
     try:
         import minari  # noqa: F401
     except ImportError:
-        parser.error(f"Minari is not installed here: it needs numpy 2, see {RECIPE} for the venv that has both")
+        parser.error(
+            f"Minari is not installed here: it needs numpy 2, see {RECIPE} for the venv that has both"
+        )
     dataset_id = args.dataset_id or default_dataset_id(args.task)
     try:
         check_dataset_id(dataset_id)

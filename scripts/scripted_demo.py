@@ -30,7 +30,7 @@ from hytl_envs.console import ScriptParser, env_id, formula, positive_int, quiet
 from hytl_envs.registration import ENV_IDS
 from hytl_envs.scripted import make_policy
 from hytl_envs.tasks import TASKS
-from hytl_envs.video import VIDEO_FORMATS, VideoRecorder, check_video_path
+from hytl_envs.video import VideoRecorder, check_video_path
 
 
 def run(task: str, seeds: range, ltl: str | None, video: Path | None) -> tuple[float, float, float, float]:
@@ -98,10 +98,8 @@ def main() -> None:
     if args.video is not None:
         if len(args.tasks) != 1:
             parser.error("--video records one task: name it with --tasks")
-        if args.video.suffix.lower() in VIDEO_FORMATS:  # a refused name creates no folder
-            args.video.parent.mkdir(parents=True, exist_ok=True)
         try:
-            video = check_video_path(args.video)  # before any episode runs
+            video = check_video_path(args.video, make_folder=True)  # before any episode runs
         except ValueError as error:
             parser.error(str(error))
         os.environ.setdefault("MUJOCO_GL", "egl")  # before robosuite is imported

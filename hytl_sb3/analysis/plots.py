@@ -1,6 +1,7 @@
 """Figures of the paper: action sketches, learning curves, AttCAT heatmaps.
 
-Every function draws with matplotlib's non-interactive Agg backend and writes a PNG.
+Every function draws with matplotlib's non-interactive Agg backend and writes the format its
+file name's suffix names (a PNG for ``.png``; :func:`check_figure_path` refuses the others).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PatchCollection
 from matplotlib.patches import Patch, Rectangle
 from matplotlib.ticker import FuncFormatter
@@ -25,6 +27,22 @@ PRIMITIVE_COLOURS = {
     "push": "#ff7f0e",
     "release": "#9467bd",
 }
+
+
+def check_figure_path(path: str | Path) -> Path:
+    """``path`` as a :class:`~pathlib.Path` if matplotlib can write a figure of its suffix.
+
+    Call it before computing what the figure shows: matplotlib refuses an unknown format only
+    when it saves.
+
+    :raises ValueError: for a suffix matplotlib does not write (``.txt``) or none, naming those it does
+    """
+    path = Path(path)
+    formats = FigureCanvasAgg.get_supported_filetypes()  # {"png": "Portable Network Graphics", ...}
+    if path.suffix.lower().removeprefix(".") not in formats:
+        known = ", ".join(f".{name}" for name in sorted(formats))
+        raise ValueError(f"cannot draw a figure to {str(path)!r}: the file name must end in one of {known}")
+    return path
 
 
 #: Colours of the success marks of :func:`plot_action_sketches`.

@@ -80,9 +80,9 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if args.video is not None:
         from hytl_envs.video import check_video_path
 
-        args.video.parent.mkdir(parents=True, exist_ok=True)  # e.g. inside --out
         try:
-            check_video_path(args.video)  # before any episode runs
+            # before any episode runs; its folder (e.g. inside --out) is made once the name passes
+            check_video_path(args.video, make_folder=True)
         except ValueError as error:
             raise UsageError(f"--video {args.video}: {error}") from error
         prepare_offscreen_rendering()  # before robosuite is imported

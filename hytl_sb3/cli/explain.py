@@ -63,12 +63,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run ``hytl-explain``; returns the scores it prints and draws."""
-    from hytl_sb3.analysis.plots import plot_attcat_heatmaps
+    from hytl_sb3.analysis.plots import check_figure_path, plot_attcat_heatmaps
     from hytl_sb3.runs.checkpoints import checkpoint_for
     from hytl_sb3.runs.envs import make_vec_env
     from hytl_sb3.runs.models import load_run_model, read_run
 
     args = build_parser().parse_args(argv)
+    try:
+        check_figure_path(args.out)  # before any model is loaded
+    except ValueError as error:
+        raise UsageError(f"--out: {error}") from None
     from hytl_envs.console import quiet_robosuite
 
     quiet_robosuite(verbose=args.verbose)

@@ -44,7 +44,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hytl_sb3.analysis.plots import plot_curve_grid
+from hytl_sb3.analysis.plots import check_figure_path, plot_curve_grid
 from hytl_sb3.analysis.summaries import (
     COMPOSITIONALITY_COLUMN,
     METRICS,
@@ -140,6 +140,10 @@ def export_evaluations(runs: Sequence[RunFolder | ExportedEvaluations], director
 def run(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """Run ``hytl-plot``; returns the summary rows."""
     args = build_parser().parse_args(argv)
+    try:
+        check_figure_path(args.out)  # before the runs are read
+    except ValueError as error:
+        raise UsageError(f"--out: {error}") from None
     runs = find_curve_sources(args.run_dirs)
     if not runs:
         raise UsageError(

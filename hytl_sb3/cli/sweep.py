@@ -13,7 +13,7 @@ is set or ``ray start`` left a cluster running); with one, the sweep joins
 that cluster (every node needs this package installed and ``SWEEP_DIR`` on a shared file system).
 
 Run folders: ``SWEEP_DIR/TASK/METHOD/seed_S`` (standard hytl-train run folders; the figure is
-``hytl-plot SWEEP_DIR/* --out figure.png``). Beside them: ``summary.csv`` and
+``hytl-plot SWEEP_DIR/* --out SWEEP_DIR/figure.png``). Beside them: ``summary.csv`` and
 ``summary.md`` (per task and method: runs finished, final results), ``trials.csv`` and
 ``trials.md`` (per trial: status ``finished``, ``failed``, ``interrupted`` or ``not started``,
 the low-level steps of its newest checkpoint, and a failed trial's last error: the last line of
@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hytl-sweep",
         description="Run a grid of hytl-train runs (methods × tasks × seeds) on Ray, resumably.",
-        epilog="Run folders: SWEEP_DIR/TASK/METHOD/seed_S; figure: hytl-plot SWEEP_DIR/* --out fig.png",
+        epilog="Run folders: SWEEP_DIR/TASK/METHOD/seed_S; figure: hytl-plot SWEEP_DIR/* --out SWEEP_DIR/figure.png",
     )
     parser.add_argument("config", type=Path, metavar="CONFIG", help="sweep file (.toml, .yaml)")
     parser.add_argument("--out", type=Path, required=True, metavar="SWEEP_DIR", help="sweep folder")

@@ -365,7 +365,12 @@ class LowLevelProgressBar(BaseCallback):
                 results=True,
             )
         if self.bar is not None:
-            self.bar.update(self.counter.low_level_steps - self.bar.n)
+            steps = self.counter.low_level_steps
+            if self.bar.total is not None and steps > self.bar.total:
+                # The last primitive call runs to its end past the budget: a count above tqdm's
+                # total would drop the bar and the percentage, so the total follows it.
+                self.bar.total = steps
+            self.bar.update(steps - self.bar.n)
             postfix_key = (self.counter.episodes, id(summary))  # what the postfix shows changes
             if postfix_key != self._postfix_key:
                 self._postfix_key = postfix_key

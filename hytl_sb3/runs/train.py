@@ -138,8 +138,9 @@ def resume_run(
 ) -> RunFolder:
     """Continue a run from its newest intact checkpoint with its recorded configuration.
 
-    Checkpoints that fail their checks are passed over, each with its reason on stderr.
-    ``config.json`` records the new session only once the checkpoint is loaded.
+    Checkpoints that fail their checks are passed over, each with its reason on stderr; the one
+    it resumes from is named on stdout, with its low-level step. ``config.json`` records the new
+    session only once the checkpoint is loaded.
 
     A finished run (its newest intact checkpoint at the budget, its final model saved) is not
     touched: it is reported complete, with the command that extends it (a larger ``--steps``).
@@ -186,6 +187,11 @@ def resume_run(
             if steps is not None:
                 config["steps"] = steps
             run.write_config(config)
+            print(
+                f"hytl-train: resuming {run} from checkpoint {checkpoint.name} (low-level step "
+                f"{state['low_level_steps']} of a budget of {options.steps})",
+                flush=True,
+            )
             session.train(run, run_id, state, progress, resumed=True)
     return run
 

@@ -289,7 +289,7 @@ def run_sweep(
         if row["status"] == "failed":
             print(f"hytl-sweep: {row['trial']} FAILED: {row['error']} (log: {sweep_dir / row['log']})")
     print(
-        f"wrote {csv_path}, {markdown_path} and {trials_csv}; figure: hytl-plot {sweep_dir}/* --out figure.png"
+        f"wrote {csv_path}, {markdown_path} and {trials_csv}; figure: hytl-plot {sweep_dir}/* --out {sweep_dir / 'figure.png'}"
     )
     counts = {status: list(statuses.values()).count(status) for status in sorted(set(statuses.values()))}
     print(f"hytl-sweep: {', '.join(f'{count} {status}' for status, count in counts.items())}", flush=True)

@@ -82,3 +82,25 @@ def test_offscreen_rendering_imports_triton_before_any_gl_context(monkeypatch, t
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     prepare_offscreen_rendering()
     assert sys.modules["triton"].IMPORTED and os.environ["MUJOCO_GL"] == "egl"
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_on_a_terminal_the_bar_stays_whole_when_the_last_call_overruns_the_budget() -> None:
+    counter = types.SimpleNamespace(
+        budget=100, low_level_steps=0, primitive_calls=0, episodes=0, success_rate=float("nan")
+    )
+    stream = _Terminal()
+    bar = LowLevelProgressBar(counter, types.SimpleNamespace(last_summary=None), stream=stream)  # type: ignore[arg-type]
+    bar._on_training_start()
+    for steps in (40, 90, 112):  # the last primitive call runs 12 steps past the budget
+        counter.low_level_steps = steps
+        bar._on_step()
+    assert bar.bar is not None and bar.bar.n == bar.bar.total == 112
+    bar.bar.refresh()
+    last = stream.getvalue().split("\r")[-1]
+    assert last.startswith("low-level steps: 100%|") and "112/112" in last, last
+    bar._on_training_end()

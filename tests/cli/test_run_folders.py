@@ -84,6 +84,20 @@ def test_resuming_a_finished_run_says_it_is_complete_and_how_to_extend_it(
     assert files() == before  # no new session, checkpoint or configuration
 
 
+def test_a_resume_names_its_checkpoint_and_step(
+    finished: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = tmp_path / "extended"
+    shutil.copytree(finished, run)
+    newest = RunFolder(run).checkpoints()[-1]
+    train(["--resume", str(run), "--steps", str(newest.low_level_steps + 20), "--no-progress"])
+    line = (
+        f"hytl-train: resuming {run} from checkpoint {newest.name} "
+        f"(low-level step {newest.low_level_steps} of a budget of {newest.low_level_steps + 20})"
+    )
+    assert line in capsys.readouterr().out.splitlines()
+
+
 def test_by_default_a_milestone_is_kept_at_every_tenth_of_the_budget(tmp_path: Path, tiny: list[str]) -> None:
     out = tmp_path / "defaults"
     train([*LIFT, "--steps", "300", "--eval-every", "300", "--out", str(out), *tiny])  # default checkpoints

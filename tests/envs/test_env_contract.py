@@ -115,7 +115,8 @@ def test_reset_and_step_infos_have_the_same_typed_keys(env):
             assert np.asarray(value).dtype != object, key
         assert info["is_success"].shape == info["primitive_reached"].shape == ()
         assert info["is_success"].dtype == info["primitive_reached"].dtype == np.bool_
-        assert info["label_vector"].dtype == np.bool_ and info["label_vector"].shape == (len(env.propositions),)
+        assert info["label_vector"].dtype == np.bool_
+        assert info["label_vector"].shape == (len(env.propositions),)
         assert info["eef_pos"].dtype == np.float64 and info["eef_pos"].shape == (3,)
     # What only a primitive call gives is neutral after a reset.
     assert [reset_info[key] for key in ("r_env", "r_aff", "r_phi", "affordance")] == [0.0] * 4

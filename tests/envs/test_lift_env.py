@@ -99,7 +99,8 @@ def test_grasp_then_lift_satisfies_formula(env, seed):
     while not truncated:
         obs, reward, terminated, truncated, info = env.step(env.encode_action("atomic"))
         assert not terminated and info["is_success"] and info["ltl"] == "true" and info["r_phi"] == 1.0
-        assert env.label_names(info["label_vector"]) == {"cube_grasped", "cube_lifted"}  # the hold keeps it up
+        # the hold keeps it up
+        assert env.label_names(info["label_vector"]) == {"cube_grasped", "cube_lifted"}
         np.testing.assert_array_equal(obs["ltl"], env.vocabulary.encode(TRUE, 32))
     assert info["episode_low_level_steps"] == env.horizon
 

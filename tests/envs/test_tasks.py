@@ -109,7 +109,8 @@ def test_stack_cube_on_cube_progresses_after_the_grasp():
         place(env, model.cubeA, b + np.array([0.0, 0.0, 0.045 - 0.001]))
         assert env.labels() == {"cube_stacked"}  # released on B
         _, reward, terminated, _, info = env.step(env.encode_action("atomic"))
-        assert env.label_names(info["label_vector"]) == {"cube_stacked"} and not terminated and info["is_success"]
+        assert env.label_names(info["label_vector"]) == {"cube_stacked"}
+        assert not terminated and info["is_success"]
         assert info["r_env"] == pytest.approx(7.5, abs=0.01)
         assert reward == pytest.approx(info["r_env"] + info["r_aff"] + info["r_phi"])
     finally:

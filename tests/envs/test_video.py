@@ -176,6 +176,25 @@ def test_check_video_path(monkeypatch, tmp_path):
             check_video_path(tmp_path / name)
     with pytest.raises(ValueError, match="does not exist"):
         check_video_path(tmp_path / "missing" / "run.gif")
+    # make_folder creates the folder, only once the name and ffmpeg have passed
+    for name in ("run.avi", "run.mp4"):
+        monkeypatch.setattr("shutil.which", lambda name: None)
+        with pytest.raises(ValueError):
+            check_video_path(tmp_path / "new" / name, make_folder=True)
+    assert not (tmp_path / "new").exists()
+    assert check_video_path(tmp_path / "new" / "run.gif", make_folder=True).parent.is_dir()
+
+
+def test_the_steps_of_a_call_past_the_budget_count_on_from_it(env):
+    with VideoRecorder(env) as recorder:
+        env.reset(seed=0)
+        # 14 releases (10 steps each) and 8 atomic steps: 148 of 150; a last release runs to 158
+        calls = [CALLS[2]] * 14 + [CALLS[0]] * 8 + [CALLS[2]]
+        infos = run_calls(env, calls)
+    assert infos[-2]["episode_low_level_steps"] == 148 and infos[-1]["episode_low_level_steps"] == 158
+    counts = [caption.splitlines()[0].split(" · ")[1] for caption in recorder.captions[-11:]]
+    past_the_budget = [f"step 150+{k}/150" for k in range(1, 9)]
+    assert counts == ["step 148/150", "step 149/150", "step 150/150", *past_the_budget]
 
 
 @pytest.mark.parametrize(

@@ -67,7 +67,8 @@ def test_hybrid_dataset_keeps_infos_seeds_and_the_env(record_minari) -> None:
             for key, dtype in INFO_DTYPES.items():
                 assert episode.infos[key].dtype == dtype and len(episode.infos[key]) == calls + 1, key
             assert episode.infos["label_vector"].shape == (calls + 1, len(env.unwrapped.propositions))
-            assert episode.infos["primitive"][0] == b"" and episode.infos["is_success"][-1]  # the script lifts
+            assert episode.infos["primitive"][0] == b""  # the reset's row
+            assert episode.infos["is_success"][-1]  # the script lifts the cube
             assert episode.truncations[-1] and not episode.terminations.any()
             # The recovered env, reset with the stored seed, replays the recorded actions exactly.
             actions = list(zip(episode.actions[0].tolist(), episode.actions[1], strict=True))
@@ -92,6 +93,7 @@ def test_flat_dataset_records_the_flat_action_and_refuses_a_taken_id(record_mina
     try:
         assert env.action_space == dataset.action_space
         states, rewards = replay(env, 0, episode.actions)
+        np.testing.assert_array_equal(states, episode.observations["state"])
         np.testing.assert_array_equal(rewards, episode.rewards)
     finally:
         env.close()

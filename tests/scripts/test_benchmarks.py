@@ -106,6 +106,19 @@ def test_bench_env_steps_the_hytl_and_stock_envs() -> None:
     assert min(hytl, stock, raw) > 0 and ratio == pytest.approx(hytl / stock, rel=0.05)
 
 
+def test_bench_env_with_no_task_runs_the_vector_comparison_alone() -> None:
+    out = run_script("bench_env.py", "--tasks", "--vec-seconds", "0.4", "--workers", "1")
+    assert "task " not in out and "low-level control steps/s" not in out  # no empty table
+    assert re.search(rf"one env {NUMBER}, SubprocVecEnv\(1\) {NUMBER}", out), out
+    nothing = subprocess.run(
+        [sys.executable, str(SCRIPTS / "bench_env.py"), "--tasks", "--vec-seconds", "0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert nothing.returncode == 2 and nothing.stderr.startswith("error: nothing to benchmark")
+
+
 def test_fingerprint_is_reproducible_and_sees_a_change_of_behaviour(monkeypatch) -> None:
     fingerprint = load_script("fingerprint")
     first = fingerprint.fingerprint("maple", "cpu", 45, 2)

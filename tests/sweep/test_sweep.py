@@ -188,7 +188,9 @@ def test_sweep_runs_only_the_selected_trials_and_tables_the_whole_grid(
     out = tmp_path / "sweep"
     sweep.main([str(_write(tmp_path, TINY_GRID)), "--out", str(out), "--methods", "hytl", "--seeds", "1"])
     assert submitted == ["HyTL-Lift-v0/hytl/seed_1"]
-    assert "4 trials; 0 skipped (finished), 3 not selected, 1 to run" in capsys.readouterr().out
+    output = capsys.readouterr().out
+    assert "4 trials; 0 skipped (finished), 3 not selected, 1 to run" in output
+    assert f"figure: hytl-plot {out}/* --out {out / 'figure.png'}\n" in output  # into the sweep folder
     with (out / "trials.csv").open() as handle:
         statuses = {row["trial"]: row["status"] for row in csv.DictReader(handle)}
     assert statuses == {
