@@ -1,4 +1,4 @@
-"""Record episodes of a HyTL task's scripted policy as a Minari dataset.
+"""Record episodes of a HyTL task's scripted policy, or of a trained run, as a Minari dataset.
 
 Usage::
 
@@ -6,8 +6,12 @@ Usage::
     python scripts/record_minari.py HyTL-Stack-Flat-v0 --episodes 50  # flat actions: hytl/stack/scripted-flat-v0
     python scripts/record_minari.py HyTL-Cleanup-v0 --ltl "F(spam_in_bin & F jello_pushed)" \\
         --dataset-id hytl/cleanup/spam-first-v0
+    python scripts/record_minari.py --run runs/lift-hytl --episodes 20  # hytl/lift/hytl-v0
 
-The policies are :func:`hytl_envs.scripted.make_policy`'s. Minari's own API records the dataset
+The scripted policies are :func:`hytl_envs.scripted.make_policy`'s. ``--run RUN_DIR`` records a
+``hytl-train`` run's deterministic policy instead (the final model, or ``--checkpoint``), on the
+run's env (its env kwargs, and the flat action of its primitives), from ``hytl-eval``'s fresh
+seeds unless ``--first-seed`` says otherwise. Minari's own API records the dataset
 (``minari.DataCollector(env, record_infos=True)``, then ``create_dataset``), in its default
 HDF5 format, under ``MINARI_DATASETS_PATH`` (default ``~/.minari/datasets``). The actions are
 the id's: ``Tuple(Discrete(5), Box(-1, 1, (8,)))`` for a hybrid id, ``Box(-1, 1, (13,))`` for a
@@ -26,9 +30,12 @@ from __future__ import annotations
 import importlib.metadata
 import re
 import time
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium
+import numpy as np
 
 import hytl_envs  # noqa: F401  (registers the ids)
 from hytl_envs.console import ScriptParser, env_id, formula, positive_int, quiet_robosuite
@@ -49,20 +56,72 @@ def default_dataset_id(task_id: str) -> str:
     return f"hytl/{kebab}/scripted{'-flat' if task_id in FLAT_ENV_IDS else ''}-v0"
 
 
+class DatasetIdError(ValueError):
+    """A dataset id that Minari cannot parse, or one that a local dataset has."""
+
+
 def check_dataset_id(dataset_id: str) -> None:
     """Refuse, before any episode runs, an id that Minari cannot parse or that a local dataset has.
 
-    :raises ValueError: naming the problem
+    :raises DatasetIdError: naming the problem
     """
     import minari
     from minari.dataset.minari_dataset import parse_dataset_id
 
-    parse_dataset_id(dataset_id)  # its ValueError names the form of an id
+    try:
+        parse_dataset_id(dataset_id)
+    except ValueError as error:  # it names the form of an id
+        raise DatasetIdError(str(error)) from None
     if dataset_id in minari.list_local_datasets():
-        raise ValueError(
+        raise DatasetIdError(
             f"a Minari dataset {dataset_id!r} exists already; choose another --dataset-id "
             f"or delete it first (minari delete {dataset_id})"
         )
+
+
+Policy = Callable[[dict[str, np.ndarray]], Any]
+
+
+def run_episodes(
+    collector: Any, policy: Policy, seeds: range, on_start: Callable[[], None] | None = None
+) -> int:
+    """One episode of ``policy`` from each ``reset(seed=...)`` through the collector; the successes.
+
+    :param on_start: called before each episode's first action (a recurrent policy's reset)
+    """
+    successes = 0
+    for seed in seeds:
+        observation, _ = collector.reset(seed=seed)
+        if on_start is not None:
+            on_start()
+        while True:
+            observation, _, terminated, truncated, info = collector.step(policy(observation))
+            if terminated or truncated:
+                break
+        successes += bool(info["is_success"])
+    return successes
+
+
+def save_dataset(
+    collector: Any,
+    dataset_id: str,
+    algorithm: str,
+    description: str,
+    author: str | None,
+    author_email: str | None,
+) -> Any:
+    """The collector's episodes as the Minari dataset ``dataset_id``, with the env spec and metadata."""
+    project = importlib.metadata.metadata("hytl")
+    urls = dict(url.split(", ", 1) for url in project.get_all("Project-URL") or [] if ", " in url)
+    return collector.create_dataset(
+        dataset_id=dataset_id,
+        eval_env=collector.env.spec,  # with its arguments: recover_environment(eval_env=True) too
+        algorithm_name=algorithm,
+        author=author or project["Author"],
+        author_email=author_email,
+        code_permalink=urls.get("Homepage"),
+        description=f"{description}; infos recorded (the env's docstring, section Info, lists them).",
+    )
 
 
 def record(
@@ -83,54 +142,122 @@ def record(
     :param env_kwargs: arguments of ``gymnasium.make`` (``ltl``, ``horizon``...), kept in the spec
     :param author: the dataset's author (default: the project's authors)
     :returns: the dataset, a ``minari.MinariDataset``
-    :raises ValueError: for a dataset id that is malformed or taken (before any episode runs)
+    :raises DatasetIdError: for a dataset id that is malformed or taken (before any episode runs)
     """
     import minari
 
     dataset_id = default_dataset_id(task_id) if dataset_id is None else dataset_id
     check_dataset_id(dataset_id)
-    project = importlib.metadata.metadata("hytl")
-    urls = dict(url.split(", ", 1) for url in project.get_all("Project-URL") or [] if ", " in url)
     env = gymnasium.make(task_id, **(env_kwargs or {}))
     collector = minari.DataCollector(env, record_infos=True)
     try:
-        policy = make_policy(env)  # hybrid actions, from the env's public interface
-        # A flat id's action is the one-hot scores and parameters of FlattenHybridAction.
-        to_dataset_action = env.get_wrapper_attr("flatten") if task_id in FLAT_ENV_IDS else None
-        successes = 0
-        for seed in range(first_seed, first_seed + episodes):
-            observation, _ = collector.reset(seed=seed)
-            while True:
-                action = policy(observation)
-                if to_dataset_action is not None:
-                    action = to_dataset_action(action)
-                observation, _, terminated, truncated, info = collector.step(action)
-                if terminated or truncated:
-                    break
-            successes += bool(info["is_success"])
+        scripted = make_policy(env)  # hybrid actions, from the env's public interface
+        flatten = env.get_wrapper_attr("flatten") if task_id in FLAT_ENV_IDS else None
+
+        def policy(observation: dict[str, np.ndarray]) -> Any:
+            action = scripted(observation)
+            # a flat id's action: the one-hot scores and parameters of FlattenHybridAction
+            return action if flatten is None else flatten(action)
+
+        seeds = range(first_seed, first_seed + episodes)
+        successes = run_episodes(collector, policy, seeds)
         description = (
             f"{episodes} episodes of the scripted policy (hytl_envs.scripted) on {task_id}, "
-            f"reset seeds {first_seed}-{first_seed + episodes - 1}, {successes} successful; "
-            "infos recorded (the env's docstring, section Info, lists them)."
+            f"reset seeds {seeds.start}-{seeds.stop - 1}, {successes} successful"
         )
-        return collector.create_dataset(
-            dataset_id=dataset_id,
-            eval_env=env.spec,  # with its arguments: recover_environment(eval_env=True) too
-            algorithm_name="scripted policy (hytl_envs.scripted.make_policy)",
-            author=author or project["Author"],
-            author_email=author_email,
-            code_permalink=urls.get("Homepage"),
-            description=description,
+        algorithm = "scripted policy (hytl_envs.scripted.make_policy)"
+        return save_dataset(collector, dataset_id, algorithm, description, author, author_email)
+    finally:
+        collector.close()
+
+
+def record_run(
+    run_dir: str | Path,
+    episodes: int,
+    dataset_id: str | None = None,
+    first_seed: int | None = None,
+    checkpoint: str | None = None,
+    author: str | None = None,
+    author_email: str | None = None,
+) -> Any:
+    """Record ``episodes`` deterministic episodes of a ``hytl-train`` run's policy as a Minari dataset.
+
+    The env is the run's (its id, env kwargs and primitives: the flat action it acts in), the
+    model the one ``hytl-eval`` loads (the final model, or ``checkpoint``).
+
+    :param dataset_id: default ``hytl/<task>/<method>-v0``
+    :param first_seed: default ``hytl-eval``'s fresh seeds (1,000,000 + the run's seed)
+    :raises RunError: for a folder that is no usable run (before any episode runs)
+    :raises DatasetIdError: for a dataset id that is malformed or taken (before any episode runs)
+    """
+    import minari
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from hytl_sb3.cli.evaluate import FRESH_SEED_OFFSET
+    from hytl_sb3.presets import flatten_env
+    from hytl_sb3.runs import RunFolder
+    from hytl_sb3.runs.checkpoints import checkpoint_for
+    from hytl_sb3.runs.models import load_run_model, read_run
+
+    run = RunFolder(run_dir)
+    _, options, preset, run_id = read_run(run)
+    if checkpoint is not None:  # a wrong name fails before robosuite starts
+        checkpoint_for(run, checkpoint, options.checkpoint_every)
+    if dataset_id is None:
+        dataset_id = default_dataset_id(options.env).replace("/scripted-v0", f"/{preset.name}-v0")
+    check_dataset_id(dataset_id)
+    env = flatten_env(gymnasium.make(options.env, **options.env_kwargs), preset.primitives)
+    collector = minari.DataCollector(env, record_infos=True)
+    try:
+        # The model is built on a vector view of the collector's env; the episodes step the
+        # collector itself, one batched observation at a time, as hytl-eval's do.
+        model, chosen = load_run_model(
+            run,
+            DummyVecEnv([lambda: collector]),
+            checkpoint,
+            tool="record_minari",
+            recorded=(options, preset, run_id),
         )
+        recurrent: dict[str, Any] = {}
+
+        def policy(observation: dict[str, np.ndarray]) -> np.ndarray:
+            batch = {key: value[None] for key, value in observation.items()}
+            action, recurrent["state"] = model.predict(
+                batch, state=recurrent["state"], episode_start=recurrent["start"], deterministic=True
+            )
+            recurrent["start"] = np.zeros(1, dtype=bool)
+            return action[0]
+
+        def on_start() -> None:  # a waypoint plan is drawn at an episode's first call
+            recurrent.update(state=None, start=np.ones(1, dtype=bool))
+
+        start = FRESH_SEED_OFFSET + options.seed if first_seed is None else first_seed
+        seeds = range(start, start + episodes)
+        successes = run_episodes(collector, policy, seeds, on_start)
+        description = (
+            f"{episodes} deterministic episodes of the {preset.name} policy of the hytl-train run "
+            f"{run.path.name} ({chosen.name}, {chosen.low_level_steps} low-level steps) on {options.env}, "
+            f"reset seeds {seeds.start}-{seeds.stop - 1}, {successes} successful"
+        )
+        algorithm = f"hytl_sb3 {preset.name} ({chosen.name})"
+        return save_dataset(collector, dataset_id, algorithm, description, author, author_email)
     finally:
         collector.close()
 
 
 def main() -> None:
     parser = ScriptParser(description=__doc__.splitlines()[0])
-    parser.add_argument("task", type=env_id, metavar="ENV_ID", help="a HyTL id, hybrid or -Flat-")
+    parser.add_argument("task", type=env_id, nargs="?", metavar="ENV_ID", help="a HyTL id, hybrid or -Flat-")
+    parser.add_argument(
+        "--run", type=Path, metavar="RUN_DIR", help="record a hytl-train run's policy instead"
+    )
+    parser.add_argument(
+        "--checkpoint", help="with --run: a checkpoint's name or step (default: the final model)"
+    )
     parser.add_argument("--episodes", type=positive_int, default=10)
-    parser.add_argument("--first-seed", type=int, default=0, help="episode i resets with this + i")
+    parser.add_argument(
+        "--first-seed", type=int, help="episode i resets with this + i (default 0; with --run, hytl-eval's)"
+    )
     parser.add_argument("--dataset-id", help="Minari's namespace/name-vN (default hytl/<task>/scripted-v0)")
     parser.add_argument(
         "--ltl", type=formula, default=None, help="a custom formula over the task's propositions"
@@ -140,6 +267,12 @@ def main() -> None:
     parser.add_verbose()
     args = parser.parse_args()
     quiet_robosuite(verbose=args.verbose)
+    if (args.task is None) == (args.run is None):
+        parser.error("name either a task (ENV_ID) or a run (--run RUN_DIR)")
+    if args.run is not None and args.ltl is not None:
+        parser.error("--ltl is for the scripted policy: a run is recorded on the task it trained on")
+    if args.run is None and args.checkpoint is not None:
+        parser.error("--checkpoint is a checkpoint of --run RUN_DIR")
     env_kwargs = {}
     if args.ltl is not None:
         propositions = TASKS[FLAT_ENV_IDS.get(args.task, args.task)].propositions
@@ -156,17 +289,41 @@ def main() -> None:
         parser.error(
             f"Minari is not installed here: it needs numpy 2, see {RECIPE} for the venv that has both"
         )
-    dataset_id = args.dataset_id or default_dataset_id(args.task)
-    try:
-        check_dataset_id(dataset_id)
-    except ValueError as error:
-        parser.error(f"--dataset-id: {error}")
     start = time.perf_counter()
-    dataset = record(
-        args.task, args.episodes, dataset_id, args.first_seed, env_kwargs, args.author, args.author_email
-    )
+    try:
+        if args.run is not None:
+            from hytl_sb3.runs import RunError
+
+            try:
+                dataset = record_run(
+                    args.run,
+                    args.episodes,
+                    args.dataset_id,
+                    args.first_seed,
+                    args.checkpoint,
+                    args.author,
+                    args.author_email,
+                )
+            except RunError as error:
+                parser.error(f"--run: {error}")
+            source = f"the run {args.run}"
+        else:
+            first_seed = 0 if args.first_seed is None else args.first_seed
+            dataset = record(
+                args.task,
+                args.episodes,
+                args.dataset_id,
+                first_seed,
+                env_kwargs,
+                args.author,
+                args.author_email,
+            )
+            source = args.task
+    except DatasetIdError as error:
+        parser.error(f"--dataset-id: {error}")
+    dataset_id = dataset.id
     print(
-        f"recorded {dataset.total_episodes} episodes ({dataset.total_steps} primitive calls) of {args.task} "
+        f"recorded {dataset.total_episodes} episodes ({dataset.total_steps} primitive calls) of {source} "
         f"as the Minari dataset {dataset_id} in {time.perf_counter() - start:.0f} s; "
         f'read it with minari.load_dataset("{dataset_id}")'
     )

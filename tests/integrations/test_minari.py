@@ -101,6 +101,30 @@ def test_flat_dataset_records_the_flat_action_and_refuses_a_taken_id(record_mina
         record_minari.record("HyTL-Lift-Flat-v0", 1)
 
 
+@pytest.mark.filterwarnings("ignore:`author_email` is set to None")
+def test_a_trained_run_is_recorded_on_its_own_env(record_minari, tmp_path, tiny) -> None:
+    from hytl_sb3.cli.train import train
+
+    run = tmp_path / "lift-maple"
+    options = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--steps", "40", "--eval-every", "40"]
+    train([*options, "--env-kwarg", "horizon=20", "--out", str(run), *tiny])
+    record_minari.record_run(run, 2)
+    dataset = minari.load_dataset("hytl/lift/maple-v0")
+    seeds = [metadata["seed"] for metadata in dataset.storage.get_episode_metadata([0, 1])]
+    assert seeds == [1_000_000, 1_000_001]  # hytl-eval's fresh seeds of a run of seed 0
+    assert "maple policy of the hytl-train run lift-maple" in dataset.storage.metadata["description"]
+    env = dataset.recover_environment()  # the flat action of the run, and its env kwargs
+    try:
+        assert env.action_space == dataset.action_space == gymnasium.spaces.Box(-1, 1, (13,), np.float32)
+        assert env.unwrapped.horizon == 20
+        for seed, episode in zip(seeds, dataset.iterate_episodes(), strict=True):
+            states, rewards = replay(env, seed, episode.actions)
+            np.testing.assert_array_equal(states, episode.observations["state"])
+            np.testing.assert_array_equal(rewards, episode.rewards)
+    finally:
+        env.close()
+
+
 def recipe_block() -> str:
     """The Python block of ``docs/recipes/minari.md`` that follows its ``<!-- tested: ... -->`` line."""
     page = (Path(__file__).resolve().parents[2] / "docs" / "recipes" / "minari.md").read_text()

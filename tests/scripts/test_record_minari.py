@@ -21,6 +21,27 @@ def test_default_dataset_ids_name_the_task_and_the_action() -> None:
     assert (ROOT / module.RECIPE).is_file()
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        ([], "name either a task (ENV_ID) or a run (--run RUN_DIR)"),
+        (["HyTL-Lift-v0", "--run", "runs/x"], "name either a task (ENV_ID) or a run (--run RUN_DIR)"),
+        (["HyTL-Lift-v0", "--checkpoint", "100"], "--checkpoint is a checkpoint of --run RUN_DIR"),
+        (["--run", "runs/x", "--ltl", "F cube_lifted"], "--ltl is for the scripted policy"),
+        (["HyTL-Lift-v0", "--ltl", "F nut_on_peg"], "--ltl: nut_on_peg is not a proposition of HyTL-Lift-v0"),
+    ],
+)
+def test_a_bad_choice_of_source_is_one_line(
+    argv: list[str], message: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(sys, "argv", [str(SCRIPT), *argv])
+    with pytest.raises(SystemExit) as exit_info:
+        runpy.run_path(str(SCRIPT), run_name="__main__")
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert error.startswith(f"error: {message}") and error.count("\n") == 1, error
+
+
 def test_without_minari_one_line_points_to_the_recipe(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
