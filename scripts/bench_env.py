@@ -25,6 +25,11 @@ Usage::
     python scripts/bench_env.py                  # all five tasks + the vector-env comparison
     python scripts/bench_env.py --steps 1000 --tasks HyTL-Lift-v0 --vec-seconds 0
     python scripts/bench_env.py --tasks --vec-seconds 20   # the vector-env comparison alone
+
+How long: most of the time goes to stock robosuite (about a fifth of the HyTL env's speed);
+Lift at ``--steps 1500 --resets 30`` took 44 s of CPU (80 s on a busy 2-core machine), so five
+tasks at that budget and a 30-second vector comparison take more than 5 minutes, and the
+defaults twice that. ``--tasks HyTL-Lift-v0 --vec-seconds 0`` times one task.
 """
 
 from __future__ import annotations
