@@ -28,10 +28,12 @@ import numpy as np
 from gymnasium import spaces
 
 from hytl_envs import primitives
+from hytl_envs.actions import ActionForm, flat_action_space, hybrid_action_space, unflatten_action
 from hytl_envs.ltl import FALSE, TRUE, Formula, Vocabulary, check_co_safe, parse, progress, to_nnf
 from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES, PrimitiveCommand, PrimitiveConfig
 from hytl_envs.simulation import snapshot
 from hytl_envs.simulation.arm import RobosuiteArm, controller_config
+from hytl_envs.simulation.rendering import OffscreenRenderer
 from hytl_envs.tasks import WORKSPACE_CAMERA, TaskSpec
 from hytl_envs.validation import check_settings, real_array
 
@@ -88,11 +90,14 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     ``primitive_reached``), and ``eef_pos`` a ``float64`` array of 3. Not numeric: ``labels`` (a
     set of names), ``ltl`` and ``primitive`` (text). The state vector is clipped to ±:data:`STATE_BOUND` (never reached in practice).
 
-    The numeric arguments are checked before the robosuite model is built: ``reward_phi``,
+    Every argument is checked by type before the robosuite model is built: ``reward_phi``,
     ``affordance_penalty`` and ``control_freq`` must be finite real numbers (``control_freq``
-    above 0), ``horizon``, ``max_len`` and the ``render_size`` entries positive integers;
-    anything else raises ``ValueError`` naming the argument. After :meth:`close`,
-    :meth:`reset`, :meth:`step` and :meth:`render` raise ``RuntimeError``.
+    above 0), ``horizon``, ``max_len`` and the ``render_size`` entries positive integers,
+    ``terminate_on_success`` and ``fast`` ``True`` or ``False``, ``robot`` and ``render_camera``
+    text, ``seed`` ``None`` or a non-negative integer, ``render_mode`` and ``action_space`` one of
+    their values; anything else raises a one-line ``ValueError`` naming the argument, what it
+    must be and the value (``ltl`` is checked as a formula). After :meth:`close`, :meth:`reset`,
+    :meth:`step` and :meth:`render` raise ``RuntimeError``.
 
     ``copy.deepcopy(env)`` and ``pickle`` give an env that continues bit-identically, mid-episode
     (:meth:`__setstate__`): it is rebuilt from the constructor arguments (Gymnasium's
@@ -137,6 +142,13 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         fast: execute primitives with the compiled low-level loop
             (:class:`hytl_envs.simulation.FastController`, the same physics as robosuite's
             ``env.step`` several times faster); ``False`` steps with robosuite's ``env.step``.
+        action_space: the form of the action (:mod:`hytl_envs.actions`): ``"hybrid"``, the
+            ``Tuple(Discrete(5), Box(-1, 1, (8,)))`` of the ``HyTL-<Task>-v0`` ids, or ``"flat"``,
+            the ``Box(-1, 1, (13,))`` of the ``HyTL-<Task>-Flat-v0`` ids (five primitive scores,
+            whose argmax picks the primitive, then the eight parameters). The env itself then
+            has that action space, so a library that reads ``env.unwrapped.action_space`` sees
+            what ``gymnasium.make`` returned. :meth:`encode_action` gives the hybrid form either
+            way (:func:`hytl_envs.actions.flatten_action` makes it flat).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -166,6 +178,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         render_camera: str = WORKSPACE_CAMERA,
         render_size: tuple[int, int] = (480, 640),
         fast: bool = True,
+        action_space: ActionForm = "hybrid",
     ) -> None:
         # What a copy or an unpickled env is rebuilt from (Gymnasium's EzPickle), before its state
         # is written back (__setstate__).
@@ -184,9 +197,8 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             render_camera=render_camera,
             render_size=render_size,
             fast=fast,
+            action_space=action_space,
         )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
         try:
             height, width = render_size
         except (TypeError, ValueError):
@@ -201,6 +213,13 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
                 "render_size[0]": height,
                 "render_size[1]": width,
             },
+            flags={"terminate_on_success": terminate_on_success, "fast": fast},
+            texts={"robot": robot, "render_camera": render_camera},
+            seeds={"seed": seed},
+            choices={
+                "render_mode": (render_mode, (None, *self.metadata["render_modes"])),
+                "action_space": (action_space, ("hybrid", "flat")),
+            },
         )
         self.render_mode = render_mode
         self.reward_phi = float(reward_phi)
@@ -210,7 +229,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.max_len = int(max_len)
         self.affordance_penalty = float(affordance_penalty)
         self.render_camera = render_camera
-        self.render_size = tuple(render_size)
+        self.render_size = (int(height), int(width))
         self.metadata = {**self.metadata, "render_fps": control_freq}
 
         self.vocabulary = Vocabulary(self.propositions)
@@ -221,7 +240,8 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self._sim_env = self.model_class(
             robots=robot,
             controller_configs=controller_config(robot),
-            has_offscreen_renderer=render_mode == "rgb_array",
+            # Frames come from this env's own renderer (hytl_envs.simulation.rendering), not robosuite's.
+            has_offscreen_renderer=False,
             control_freq=control_freq,
             # Model-level randomness (e.g. Lift's cube size) is drawn when the model is built: a
             # fixed seed makes every instance the same model, so reset(seed=...) alone decides.
@@ -232,6 +252,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         for name in list(self._sim_env._observables):
             self._sim_env.modify_observable(name, "enabled", False)
         self._arm = RobosuiteArm(self._sim_env, fast=fast)
+        self._renderer = OffscreenRenderer(self._sim_env) if render_mode == "rgb_array" else None
         self._pending_seed = seed
 
         state_dim = ROBOT_STATE_DIM + self._object_state().shape[0]
@@ -241,9 +262,8 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
                 "ltl": spaces.Box(0, len(self.vocabulary) - 1, (self.max_len,), np.int16),
             }
         )
-        self.action_space = spaces.Tuple(
-            (spaces.Discrete(NUM_PRIMITIVES), spaces.Box(-1.0, 1.0, (PARAM_DIM,), np.float32))
-        )
+        self._flat_action = action_space == "flat"
+        self.action_space = flat_action_space() if self._flat_action else hybrid_action_space()
 
         self._progressed = self.formula
         self._episode_steps = 0
@@ -363,18 +383,21 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         return self._observation(), info
 
     def step(
-        self, action: tuple[int, np.ndarray]
+        self, action: tuple[int, np.ndarray] | np.ndarray
     ) -> tuple[dict[str, np.ndarray], SupportsFloat, bool, bool, dict[str, Any]]:
         """Execute one primitive.
 
         Args:
-            action: ``(primitive index, 8 parameters)``. Parameters outside [-1, 1] are clipped;
-                NaN or infinite values raise ``ValueError``, as do a wrong shape or index and
-                parameters that are not real numbers (strings, complex numbers, ``None``...).
+            action: ``(primitive index, 8 parameters)``, or with ``action_space="flat"`` the 13
+                values of the flat action. Parameters outside [-1, 1] are clipped; NaN or
+                infinite values raise ``ValueError``, as do a wrong shape or index and values
+                that are not real numbers (strings, complex numbers, ``None``...).
         """
         self._check_open()
         if self._needs_reset:
             raise RuntimeError("call reset() before step(): the episode has not started or has ended")
+        if self._flat_action:
+            action = unflatten_action(action)
         primitive, params = self._validate_action(action)
         command = primitives.decode(primitive, params, self.primitive_config)
         affordance = primitives.affordance(command, self.keypoints(), self.primitive_config)
@@ -422,14 +445,15 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         if self.render_mode != "rgb_array":
             return None
         self._check_open()
-        height, width = self.render_size
-        frame = self._sim_env.sim.render(width=width, height=height, camera_name=self.render_camera)
-        return frame[::-1].copy()  # MuJoCo's offscreen buffer is bottom-up
+        assert self._renderer is not None  # made with render_mode="rgb_array"
+        return self._renderer.render(self.render_camera, *self.render_size)
 
     def close(self) -> None:
         """Free the simulator; a second call does nothing, and :meth:`reset`, :meth:`step` and
         :meth:`render` refuse a closed env."""
         if not self._closed:
+            if self._renderer is not None:
+                self._renderer.close()  # in its own GL context, before robosuite frees the simulator
             self._sim_env.close()
             self._closed = True
 
@@ -501,7 +525,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             except ValueError as error:
                 raise ValueError(f"invalid ltl={ltl!r}: {error} (task propositions: {known})") from None
         else:
-            raise TypeError(f"ltl must be infix text or a Formula, got {type(ltl).__name__}")
+            raise ValueError(f"ltl must be infix text, a Formula or None, got {ltl!r}")
         unknown = sorted(formula.propositions - set(self.propositions))
         if unknown:
             raise ValueError(

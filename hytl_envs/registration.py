@@ -4,20 +4,22 @@ Every entry comes from :data:`hytl_envs.tasks.TASKS`; entry points are strings, 
 imports no robosuite. Each task has two ids:
 
 - ``HyTL-<Task>-v0``: the hybrid action ``Tuple(Discrete(5), Box(-1, 1, (8,)))``;
-- ``HyTL-<Task>-Flat-v0``: the same env with the flat ``Box(-1, 1, (13,))`` action of
-  :class:`~hytl_envs.wrappers.FlattenHybridAction`, registered as a Gymnasium
-  ``additional_wrappers`` entry, for tools that take an id and a ``Box`` action (SB3's
-  algorithms and ``check_env``, RL Baselines3 Zoo, torchrl's ``GymEnv``).
+- ``HyTL-<Task>-Flat-v0``: the same env class built with ``action_space="flat"``, which takes
+  the flat ``Box(-1, 1, (13,))`` action itself (:mod:`hytl_envs.actions`), for tools that take
+  an id and a ``Box`` action (SB3's algorithms and ``check_env``, RL Baselines3 Zoo, torchrl's
+  ``GymEnv``, Tianshou, CleanRL-style loops). No wrapper is involved: ``env.unwrapped`` has the
+  ``Box`` action space too, as libraries that read it (Tianshou) need.
 """
 
 from __future__ import annotations
 
 import inspect
+import typing
 from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
-from gymnasium.envs.registration import WrapperSpec, load_env_creator
+from gymnasium.envs.registration import load_env_creator
 
 from hytl_envs.tasks import TASKS
 
@@ -27,12 +29,8 @@ ENV_IDS: dict[str, str] = {env_id: task.entry_point for env_id, task in TASKS.it
 #: Largest shaped task reward ``r_env`` of each task, used to normalise learning curves.
 MAX_TASK_REWARD: dict[str, float] = {env_id: task.max_task_reward for env_id, task in TASKS.items()}
 
-#: The wrapper that makes a flat id of a hybrid one, as Gymnasium records it in ``env.spec``.
-FLAT_ACTION_WRAPPER = WrapperSpec(
-    name="FlattenHybridAction",
-    entry_point="hytl_envs.wrappers:FlattenHybridAction",
-    kwargs={"primitives": None},
-)
+#: The constructor arguments that make a flat id of a hybrid one, as ``env.spec.kwargs`` records them.
+FLAT_ACTION_KWARGS: dict[str, Any] = {"action_space": "flat"}
 
 
 def flat_id(env_id: str) -> str:
@@ -51,22 +49,18 @@ def register_envs() -> None:
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point)
         if flat_id(env_id) not in gymnasium.registry:
-            gymnasium.register(
-                id=flat_id(env_id), entry_point=entry_point, additional_wrappers=(FLAT_ACTION_WRAPPER,)
-            )
+            gymnasium.register(id=flat_id(env_id), entry_point=entry_point, kwargs=dict(FLAT_ACTION_KWARGS))
 
 
 def env_kwarg_names(env_id: str) -> tuple[str, ...]:
-    """The keyword arguments ``gymnasium.make(env_id, ...)`` takes for a HyTL id: the env class's
-    constructor arguments, then ``gymnasium.make``'s own.
+    """The keyword arguments ``gymnasium.make(env_id, ...)`` takes for a HyTL id (hybrid or flat):
+    the env class's constructor arguments, then ``gymnasium.make``'s own.
 
     Reads the class's signature (importing its module, hence robosuite) without building it.
 
     :raises ValueError: for an id that is not a HyTL id
     """
-    if env_id not in ENV_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; valid ids: {', '.join(ENV_IDS)}")
-    parameters = inspect.signature(load_env_creator(ENV_IDS[env_id])).parameters.values()
+    parameters = inspect.signature(_env_class(env_id)).parameters.values()
     own = [p.name for p in parameters if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
     made = [
         p.name
@@ -74,6 +68,34 @@ def env_kwarg_names(env_id: str) -> tuple[str, ...]:
         if p.name not in ("id", "kwargs")
     ]
     return tuple(own + [name for name in made if name not in own])
+
+
+def env_kwarg_types(env_id: str) -> dict[str, Any]:
+    """The declared type of every keyword argument of :func:`env_kwarg_names` (the env class's
+    annotations, then ``gymnasium.make``'s), e.g. ``bool`` for ``terminate_on_success``.
+
+    For command lines and config readers that turn text into values by type; the env checks
+    the values it is given itself. Reads the class without building it.
+
+    :raises ValueError: for an id that is not a HyTL id
+    """
+    names = env_kwarg_names(env_id)
+    hints = {
+        **typing.get_type_hints(gymnasium.make),
+        **typing.get_type_hints(_env_class(env_id).__init__),
+    }
+    return {name: hints.get(name, Any) for name in names}
+
+
+def _env_class(env_id: str) -> Any:
+    """The class a HyTL id (hybrid or flat) builds, imported but not built.
+
+    :raises ValueError: for an id that is not a HyTL id
+    """
+    hybrid_id = FLAT_ENV_IDS.get(env_id, env_id)
+    if hybrid_id not in ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; valid ids: {', '.join([*ENV_IDS, *FLAT_ENV_IDS])}")
+    return load_env_creator(ENV_IDS[hybrid_id])
 
 
 def check_env_kwargs(env_id: str, kwargs: Mapping[str, Any]) -> None:

@@ -7,10 +7,9 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from gymnasium import spaces
 
-from hytl_envs.primitives import NUM_PRIMITIVES, PARAM_DIM, PRIMITIVE_NAMES
-from hytl_envs.validation import real_array
+from hytl_envs.actions import flat_action_space, flatten_action, hybrid_action_space, unflatten_action
+from hytl_envs.primitives import PRIMITIVE_NAMES
 
 
 class FlattenHybridAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstructorArgs):
@@ -18,8 +17,12 @@ class FlattenHybridAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstru
 
     The first K = 5 values are primitive scores, the argmax picks the primitive (random
     samples of the box pick primitives uniformly); the remaining P = 8 values are its
-    parameters. NaN or infinite values raise ``ValueError``, as do a wrong shape and values
-    that are not real numbers (strings, complex numbers, ``None``...).
+    parameters (:mod:`hytl_envs.actions`). NaN or infinite values raise ``ValueError``, as do a
+    wrong shape and values that are not real numbers (strings, complex numbers, ``None``...).
+
+    The ``HyTL-<Task>-Flat-v0`` ids need no wrapper: their env takes this flat action itself
+    (``action_space="flat"``), so that ``env.unwrapped.action_space`` is the ``Box`` too. This
+    wrapper is for a hybrid env at hand, and for restricting the primitives.
 
     Args:
         env: an env whose action space is ``Tuple(Discrete(5), Box(-1, 1, (8,)))``.
@@ -31,9 +34,7 @@ class FlattenHybridAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstru
     def __init__(self, env: gymnasium.Env, primitives: Sequence[str] | None = None) -> None:
         gymnasium.utils.RecordConstructorArgs.__init__(self, primitives=primitives)
         gymnasium.ActionWrapper.__init__(self, env)
-        expected = spaces.Tuple(
-            (spaces.Discrete(NUM_PRIMITIVES), spaces.Box(-1.0, 1.0, (PARAM_DIM,), np.float32))
-        )
+        expected = hybrid_action_space()
         if env.action_space != expected:
             raise ValueError(f"FlattenHybridAction needs an action space {expected}, got {env.action_space}")
         names = PRIMITIVE_NAMES if primitives is None else tuple(primitives)
@@ -42,28 +43,12 @@ class FlattenHybridAction(gymnasium.ActionWrapper, gymnasium.utils.RecordConstru
             raise ValueError(f"primitives must be a non-empty subset of {PRIMITIVE_NAMES}, got {names}")
         #: Indices of the primitives the argmax may pick, in one-hot order.
         self.allowed = np.array(sorted({PRIMITIVE_NAMES.index(name) for name in names}))
-        self.action_space = spaces.Box(-1.0, 1.0, (NUM_PRIMITIVES + PARAM_DIM,), np.float32)
+        self.action_space = flat_action_space()
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
-        flat = real_array(action)
-        if flat is None:
-            raise ValueError(
-                f"action values are not real numbers: expected an action in {self.action_space}, got {action!r}"
-            )
-        if flat.shape != self.action_space.shape:
-            raise ValueError(f"bad action shape {flat.shape}; expected an action in {self.action_space}")
-        if not np.all(np.isfinite(flat)):
-            raise ValueError(f"actions must be finite, got {flat}")
-        scores = flat[:NUM_PRIMITIVES]
-        primitive = int(self.allowed[np.argmax(scores[self.allowed])])
-        return primitive, flat[NUM_PRIMITIVES:].astype(np.float32)
+        return unflatten_action(action, self.allowed)
 
     def flatten(self, hybrid_action: tuple[int, np.ndarray]) -> np.ndarray:
         """The flat action (one-hot scores and parameters) for a hybrid one, e.g. from
-        ``env.unwrapped.encode_action``."""
-        primitive, params = hybrid_action
-        flat = np.zeros(self.action_space.shape, dtype=np.float32)
-        flat[:NUM_PRIMITIVES] = -1.0
-        flat[int(primitive)] = 1.0
-        flat[NUM_PRIMITIVES:] = params
-        return flat
+        ``env.unwrapped.encode_action`` (:func:`hytl_envs.actions.flatten_action`)."""
+        return flatten_action(hybrid_action)

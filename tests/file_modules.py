@@ -1,4 +1,5 @@
-"""Import a script or an example that is a file, not a module of the installed packages.
+"""Import a script or an example that is a file, not a module of the installed packages, or
+read the code of a docs page.
 
 ``tests/`` is on ``sys.path`` because its ``conftest.py`` is (pytest's default import mode), so a
 test module imports this as ``from file_modules import load_file``.
@@ -22,3 +23,22 @@ def load_file(path: Path, name: str) -> ModuleType:
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def markdown_code(path: Path, language: str = "python") -> str:
+    """The fenced ``language`` blocks of a Markdown page, joined in page order: a page's code as
+    a test runs it (a docs page and its test cannot drift apart)."""
+    blocks, block, inside = [], [], False
+    for line in path.read_text().splitlines():
+        if not inside and line.strip() == f"```{language}":
+            inside, block = True, []
+        elif inside and line.strip() == "```":
+            inside = False
+            blocks.append("\n".join(block))
+        elif inside:
+            block.append(line)
+    if inside:
+        raise ValueError(f"{path}: a ```{language} block is not closed")
+    if not blocks:
+        raise ValueError(f"{path} has no ```{language} block")
+    return "\n\n".join(blocks) + "\n"

@@ -15,6 +15,10 @@ every quantity derived from it (positions, mass matrix, bias forces: after a ste
 of the last substep's start, which the next step's controller and the labels read). Contacts,
 which live in MuJoCo's arena, are recomputed from the restored positions with ``mj_collision``,
 as the last substep computed them; constraint rows (``efc_*``) are recomputed by the next step.
+
+One part of the model changes too: the site colours (``MjModel.site_rgba``), where robosuite's
+visualisation toggles hide or show the gripper and robot markers (its ``reset`` hides them).
+A copy is rebuilt without a reset, so without them it would draw the markers its original hides.
 """
 
 from __future__ import annotations
@@ -96,6 +100,7 @@ def capture(sim_env: Any) -> dict[str, Any]:
     data = sim_env.sim.data._data
     return {
         "data": {name: value.copy() for name, value in _data_arrays(data).items()},
+        "site_rgba": sim_env.sim.model._model.site_rgba.copy(),
         "data_scalars": {name: getattr(data, name) for name in _DATA_SCALARS},
         "objects": [_plain_attributes(obj) for obj in _stateful_objects(sim_env)],
         "rng": copy.deepcopy(sim_env.rng.bit_generator.state),
@@ -115,6 +120,7 @@ def restore(sim_env: Any, state: dict[str, Any]) -> None:
             np.copyto(target, value)
     for name, value in state["data_scalars"].items():
         setattr(data, name, value)
+    np.copyto(model.site_rgba, state["site_rgba"])
     mujoco.mj_collision(model, data)
     objects = _stateful_objects(sim_env)
     if len(objects) != len(state["objects"]):

@@ -9,10 +9,13 @@ _ACTION_SPACE = """\
 ``Tuple(Discrete(5), Box(-1, 1, (8,), float32))``: the primitive (atomic, reach, grasp,
 push, release) and its padded parameters (see :mod:`hytl_envs.primitives`); parameters
 outside [-1, 1] are clipped, NaN/inf raise ``ValueError``.{note}
-:class:`hytl_envs.wrappers.FlattenHybridAction` gives the ``Box(-1, 1, (13,))`` form, and
-every task is also registered with it as ``HyTL-<Task>-Flat-v0`` (e.g. ``HyTL-Lift-Flat-v0``):
-use that id with tools that take an id and a ``Box`` action (SB3's algorithms, RL Baselines3
-Zoo, torchrl's ``GymEnv``). SB3's ``check_env`` fails on this ``Tuple`` action (a numpy
+Every task is also registered as ``HyTL-<Task>-Flat-v0`` (e.g. ``HyTL-Lift-Flat-v0``), the
+same env built with ``action_space="flat"``: its action space is ``Box(-1, 1, (13,),
+float32)``, five primitive scores (the argmax picks the primitive) then the eight parameters
+(:mod:`hytl_envs.actions`), and ``env.unwrapped.action_space`` is that ``Box`` too. Use that id
+with tools that take an id and a ``Box`` action (SB3's algorithms, RL Baselines3 Zoo,
+torchrl's ``GymEnv``, Tianshou). :class:`hytl_envs.wrappers.FlattenHybridAction` flattens a
+hybrid env the same way. SB3's ``check_env`` fails on this ``Tuple`` action (a numpy
 ``inhomogeneous shape`` error: SB3 supports no ``Tuple`` actions) and passes on the flat id."""
 
 _OBSERVATION_SPACE = """\
@@ -36,7 +39,7 @@ unless ``terminate_on_success=True``. Terminated when the formula progresses to 
 _ARGUMENTS = """\
 See :class:`hytl_envs.env.HyTLEnv`: ``ltl``, ``reward_phi``, ``terminate_on_success``,
 ``control_freq``, ``horizon``, ``robot``, ``seed``, ``render_mode``, ``max_len``,
-``affordance_penalty``, ``render_camera``, ``render_size``, ``fast``."""
+``affordance_penalty``, ``render_camera``, ``render_size``, ``fast``, ``action_space``."""
 
 
 def env_docstring(

@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from hytl_envs.console import quiet_robosuite
+from hytl_envs.registration import ENV_IDS, check_env_kwargs, env_kwarg_types
 from hytl_sb3.cli.common import UsageError, add_options, add_verbose, console_entry, flag, given_fields
-from hytl_sb3.config import load_config_file
+from hytl_sb3.config import coerce, load_config_file
 from hytl_sb3.runs import RunFolder, RunOptions, resume_run, train_run
 from hytl_sb3.runs.options import preset_field_names
 
@@ -83,20 +84,44 @@ def _parse_extra(extra: Sequence[str]) -> dict[str, str]:
     return overrides
 
 
-def _env_kwargs(items: Sequence[str]) -> dict[str, Any]:
-    import yaml
+def _env_kwargs(items: Sequence[str], env_id: Any) -> dict[str, Any]:
+    """``["terminate_on_success=true", "horizon=60"]`` → ``{"terminate_on_success": True, "horizon": 60}``,
+    each value read by the type the env declares for it (:func:`hytl_envs.registration.env_kwarg_types`).
 
-    kwargs: dict[str, Any] = {}
+    Without a valid env id the values stay text: the env id's own error comes first.
+
+    :raises UsageError: for an item that is not KEY=VALUE, an argument the env does not take, or
+        a value that is not of its type (``terminate_on_success=maybe``)
+    """
+    texts: dict[str, str] = {}
     for item in items:
         key, separator, value = item.partition("=")
         if not separator:
             raise UsageError(f"--env-kwarg {item!r} is not KEY=VALUE")
-        parsed = yaml.safe_load(value)
-        if isinstance(parsed, str):  # YAML 1.1 reads 1e3 as text: a number was meant
-            with contextlib.suppress(ValueError):
-                parsed = float(parsed)
-        kwargs[key] = parsed
-    return kwargs
+        texts[key] = value
+    if env_id not in ENV_IDS:
+        return dict(texts)
+    try:
+        check_env_kwargs(env_id, texts)
+    except ValueError as error:
+        raise UsageError(f"--env-kwarg: {error}") from error
+    types = env_kwarg_types(env_id)
+    return {key: _typed_value(key, text, types[key]) for key, text in texts.items()}
+
+
+def _typed_value(key: str, text: str, annotation: Any) -> Any:
+    """The value of ``--env-kwarg KEY=TEXT`` as ``annotation``: the text read as that type, else
+    its YAML reading (``[240, 320]``, ``.nan``) as that type."""
+    import yaml
+
+    try:
+        return coerce(text, annotation, key)
+    except ValueError as error:
+        with contextlib.suppress(yaml.YAMLError, ValueError):
+            parsed = yaml.safe_load(text)
+            if parsed != text:
+                return coerce(parsed, annotation, key)
+        raise UsageError(f"--env-kwarg {error}") from None
 
 
 def resolve(argv: Sequence[str] | None = None) -> tuple[RunOptions, dict[str, Any], argparse.Namespace]:
@@ -116,7 +141,8 @@ def resolve(argv: Sequence[str] | None = None) -> tuple[RunOptions, dict[str, An
     values = {key: file_values.pop(key) for key in list(file_values) if key in names}
     values.update(given_fields(args, RunOptions))
     if args.env_kwarg:
-        values["env_kwargs"] = {**values.get("env_kwargs", {}), **_env_kwargs(args.env_kwarg)}
+        given = _env_kwargs(args.env_kwarg, values.get("env"))
+        values["env_kwargs"] = {**values.get("env_kwargs", {}), **given}
 
     preset_fields = set(preset_field_names())
     for source in (file_values, overrides):

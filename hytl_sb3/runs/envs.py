@@ -60,14 +60,20 @@ def make_vec_env(
     :param env_id: a registered HyTL id (anything else is refused before Gymnasium sees it)
     :param vec_env: ``"dummy"``, ``"subproc"`` or ``"auto"`` (subprocesses when ``n_envs > 1``)
     :raises RunError: for an unknown env id or vector env kind, an env kwarg the task does not
-        take (checked by name, before robosuite builds anything), or one whose value it refuses
-        (its ``ValueError``)
+        take (checked by name, before robosuite builds anything) or that a run sets itself
+        (``action_space``: a run flattens the hybrid action), or one whose value it refuses (its
+        ``ValueError``)
     """
     check_env_id(env_id)
     try:
         check_env_kwargs(env_id, env_kwargs or {})  # by name, before robosuite builds anything
     except ValueError as error:
         raise RunError(f"--env-kwarg: {error}") from error
+    if "action_space" in (env_kwargs or {}):
+        raise RunError(
+            "--env-kwarg: a run sets action_space itself (it flattens the hybrid action, restricted "
+            "to the preset's primitives); drop it"
+        )
     if vec_env not in VEC_ENV_KINDS:
         raise RunError(f"unknown --vec-env {vec_env!r}; valid: {', '.join(VEC_ENV_KINDS)}")
     env_kwargs = dict(env_kwargs or {})

@@ -375,6 +375,58 @@ def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:
         resolve(["--env", "HyTL-Lift-v0", "--config", str(tmp_path / "bad.yaml")])
 
 
+def test_env_kwargs_are_read_by_the_types_the_env_declares() -> None:
+    from hytl_sb3.cli.train import resolve
+
+    given = {
+        "terminate_on_success": ("true", True),
+        "fast": ("no", False),
+        "horizon": ("60", 60),
+        "reward_phi": ("1e3", 1000.0),
+        "render_size": ("[240, 320]", (240, 320)),
+        "seed": ("none", None),
+        "robot": ("Panda", "Panda"),
+        "ltl": ("F cube_grasped", "F cube_grasped"),
+    }
+    arguments = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--steps", "60"]
+    for name, (text, _) in given.items():
+        arguments += ["--env-kwarg", f"{name}={text}"]
+    options, _, _ = resolve(arguments)
+    assert options.env_kwargs == {name: value for name, (_, value) in given.items()}
+    for name, value in options.env_kwargs.items():
+        assert type(value) is type(given[name][1]), name
+    options, _, _ = resolve([*arguments[:6], "--env-kwarg", "render_size=48,64"])
+    assert options.env_kwargs == {"render_size": (48, 64)}
+
+
+@pytest.mark.parametrize(
+    ("kwarg", "message"),
+    [
+        (
+            "terminate_on_success=maybe",
+            "--env-kwarg terminate_on_success: expected true or false, got 'maybe'",
+        ),
+        ("fast=2", "--env-kwarg fast: expected true or false, got '2'"),
+        ("reward_phi=abc", "--env-kwarg reward_phi: expected a number, got 'abc'"),
+        ("horizon=1.5", "--env-kwarg horizon: expected an integer, got '1.5'"),
+        ("action_space=box", "--env-kwarg action_space: 'box' is not one of ['hybrid', 'flat']"),
+        ("ltll=F a", "--env-kwarg: HyTL-Lift-v0 takes no argument 'ltll'; valid: ltl, reward_phi,"),
+    ],
+)
+def test_a_wrongly_typed_env_kwarg_is_one_error_line_and_exit_2(
+    kwarg: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hytl_sb3.cli.train import main
+
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exit_info:
+        main([*LIFT_SHORT, "--out", str(out), "--env-kwarg", kwarg])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {message}") and err.count("\n") == 1, err
+    assert not out.exists()
+
+
 def test_profile_sets_learning_fields_under_the_command_line(tmp_path: Path, tiny: list[str]) -> None:
     from hytl_sb3.presets import PROFILES
 

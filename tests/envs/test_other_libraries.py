@@ -7,6 +7,7 @@ The tests that run RL Baselines3 Zoo and torchrl themselves are marked ``integra
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import warnings
@@ -18,6 +19,7 @@ from gymnasium.envs.registration import load_env_creator
 from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+from hytl_envs.actions import flatten_action
 from hytl_envs.registration import ENV_IDS, FLAT_ENV_IDS, flat_id
 from hytl_envs.wrappers import FlattenHybridAction
 
@@ -47,21 +49,27 @@ def test_every_task_has_a_flat_id() -> None:
         flat_id("HyTL-Lift-v0") == "HyTL-Lift-Flat-v0" and FLAT_ENV_IDS["HyTL-Lift-Flat-v0"] == "HyTL-Lift-v0"
     )
     for flat, hybrid in FLAT_ENV_IDS.items():
-        assert gymnasium.spec(flat).entry_point == gymnasium.spec(hybrid).entry_point
+        spec = gymnasium.spec(flat)
+        assert spec.entry_point == gymnasium.spec(hybrid).entry_point
+        assert spec.kwargs == {"action_space": "flat"} and spec.additional_wrappers == ()
+
+
+def test_flat_ids_are_flat_all_the_way_down(flat_env) -> None:
+    """Libraries that read ``env.unwrapped`` (Tianshou) see the action space ``make`` returned."""
+    box = gymnasium.spaces.Box(-1, 1, (13,), np.float32)
+    assert flat_env.action_space == box and flat_env.unwrapped.action_space == box
+    assert flat_env.observation_space == flat_env.unwrapped.observation_space  # the task's own
+    assert flat_env.unwrapped.spec.id == flat_env.spec.id and flat_env.spec.kwargs["action_space"] == "flat"
 
 
 def test_flat_id_passes_gymnasium_and_sb3_checkers(flat_env) -> None:
-    assert flat_env.action_space == gymnasium.spaces.Box(-1, 1, (13,), np.float32)
-    assert flat_env.observation_space == flat_env.unwrapped.observation_space  # the task's own
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
+        warnings.simplefilter("error")  # no warning either: the env itself has the Box action
         sb3_check_env(flat_env, warn=True)
-        # Gymnasium's one warning for any wrapper: "different from the unwrapped version"
-        warnings.filterwarnings("ignore", message=".*different from the unwrapped version")
-        gymnasium_check_env(flat_env, skip_render_check=True)
+        gymnasium_check_env(flat_env.unwrapped, skip_render_check=True)
 
 
-def test_flat_id_is_the_wrapped_task_and_remakes_from_its_spec() -> None:
+def test_flat_id_steps_as_the_wrapped_hybrid_task_and_remakes_from_its_spec() -> None:
     flat = gymnasium.make("HyTL-Lift-Flat-v0", horizon=30)
     by_hand = FlattenHybridAction(gymnasium.make("HyTL-Lift-v0", horizon=30))
     again = gymnasium.make(flat.spec)
@@ -69,12 +77,30 @@ def test_flat_id_is_the_wrapped_task_and_remakes_from_its_spec() -> None:
     action = flat.unwrapped.encode_action("reach", target=(0.0, 0.1, 0.95))
     for env in (flat, by_hand, again):
         env.reset(seed=4)
-    results = [env.step(by_hand.flatten(action)) for env in (flat, by_hand, again)]
+    results = [env.step(flatten_action(action)) for env in (flat, by_hand, again)]
     for obs, reward, *_ in results[1:]:
         np.testing.assert_array_equal(obs["state"], results[0][0]["state"])
         assert reward == results[0][1]
+    # random flat actions, scores and out-of-range parameters included: the same episode
+    actions = np.random.default_rng(0).uniform(-1.5, 1.5, (6, 13)).astype(np.float32)
+    for action in actions:
+        first, second = flat.step(action), by_hand.step(action)
+        np.testing.assert_array_equal(first[0]["state"], second[0]["state"])
+        assert first[1:4] == second[1:4] and first[4]["primitive"] == second[4]["primitive"]
+        if first[2] or first[3]:
+            break
     for env in (flat, by_hand, again):
         env.close()
+
+
+def test_a_flat_env_refuses_a_hybrid_action_naming_the_flat_space() -> None:
+    env = gymnasium.make("HyTL-Lift-Flat-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=re.escape("expected an action in Box(-1.0, 1.0, (13,), float32)")):
+        env.unwrapped.step(env.unwrapped.encode_action("release"))
+    with pytest.raises(ValueError, match="FlattenHybridAction needs an action space Tuple"):
+        FlattenHybridAction(env)
+    env.close()
 
 
 def test_sb3_checker_fails_on_the_hybrid_id_and_the_docs_point_to_the_flat_one() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 import re
 
@@ -88,7 +89,55 @@ def test_valid_numbers_of_any_numeric_type_reach_the_model(env_class) -> None:
             horizon=np.int64(100),
             max_len=16,
             render_size=np.array([32, 48]),
+            terminate_on_success=np.bool_(True),
+            seed=np.int64(3),
+            action_space="flat",
         )
+
+
+#: A wrongly typed value of every constructor argument, and its one-line refusal.
+WRONG_TYPES = {
+    "ltl": (5, "ltl must be infix text, a Formula or None, got 5"),
+    "reward_phi": ("abc", "reward_phi must be a finite real number, got 'abc'"),
+    "terminate_on_success": ("maybe", "terminate_on_success must be True or False, got 'maybe'"),
+    "control_freq": ("10", "control_freq must be a finite real number, got '10'"),
+    "horizon": ("150", "horizon must be a positive integer, got '150'"),
+    "robot": (7, "robot must be text (a str), got 7"),
+    "seed": ("0", "seed must be None or a non-negative integer, got '0'"),
+    "render_mode": ("human", "render_mode must be one of None, 'rgb_array', got 'human'"),
+    "max_len": (32.0, "max_len must be a positive integer, got 32.0"),
+    "affordance_penalty": (None, "affordance_penalty must be a finite real number, got None"),
+    "render_camera": (None, "render_camera must be text (a str), got None"),
+    "render_size": ("big", "render_size must be a (height, width) pair, got 'big'"),
+    "fast": (1, "fast must be True or False, got 1"),
+    "action_space": ("box", "action_space must be one of 'hybrid', 'flat', got 'box'"),
+}
+
+
+def test_every_argument_is_checked_by_type(env_class) -> None:
+    """One line naming the argument, what it must be and the value, before robosuite builds."""
+    assert set(WRONG_TYPES) == set(inspect.signature(HyTLEnv.__init__).parameters) - {"self"}
+    for name, (value, message) in WRONG_TYPES.items():
+        with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
+            env_class(**{name: value})
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("terminate_on_success", "true"),
+        ("terminate_on_success", 0),
+        ("fast", None),
+        ("seed", -1),
+        ("seed", True),
+        ("seed", 1.5),
+        ("render_mode", np.str_("human")),
+        ("action_space", "Flat"),
+    ],
+)
+def test_flags_seeds_and_choices_take_their_type_only(env_class, name, value) -> None:
+    with pytest.raises(ValueError, match=f"^{name} must be .*, got {re.escape(repr(value))}$"):
+        env_class(**{name: value})
 
 
 def test_a_formula_at_the_depth_limit_is_checked_like_any_other(env_class) -> None:

@@ -212,11 +212,15 @@ def test_the_workspace_camera_frames_the_table_top(env):
     defaults = inspect.signature(type(base).__init__).parameters
     assert defaults["render_camera"].default == "workspace" and defaults["render_size"].default == (480, 640)
     env.reset(seed=0)
-    sim = base.sim_env.sim
+    settings = base.render_camera, base.render_size
 
     def cube_pixels(camera):  # the red cube's pixels in a 240 x 320 render
-        frame = sim.render(width=320, height=240, camera_name=camera).astype(int)
+        base.render_camera, base.render_size = camera, (240, 320)
+        frame = env.render().astype(int)
         return int(((frame[..., 0] > frame[..., 1] + 50) & (frame[..., 0] > frame[..., 2] + 50)).sum())
 
-    workspace, frontview = cube_pixels("workspace"), cube_pixels("frontview")
+    try:
+        workspace, frontview = cube_pixels("workspace"), cube_pixels("frontview")
+    finally:
+        base.render_camera, base.render_size = settings
     assert workspace > 100 and workspace > 2 * frontview  # 150 against 60 at this reset

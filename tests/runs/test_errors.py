@@ -97,6 +97,12 @@ def test_an_unknown_env_kwarg_is_refused_by_name_before_any_env_is_built(monkeyp
         run_envs.make_vec_env("HyTL-Lift-v0", get_preset("maple"), env_kwargs={"not_an_argument": 1})
 
 
+def test_a_run_refuses_an_action_space_env_kwarg_before_any_env_is_built(monkeypatch) -> None:
+    monkeypatch.setattr(run_envs, "_make_flat_env", pytest.fail)
+    with pytest.raises(RunError, match=r"^--env-kwarg: a run sets action_space itself"):
+        run_envs.make_vec_env("HyTL-Lift-v0", get_preset("maple"), env_kwargs={"action_space": "flat"})
+
+
 def test_a_type_error_while_building_an_env_propagates(monkeypatch) -> None:
     def broken(*args, **kwargs):
         raise TypeError("a bug in a wrapper")
