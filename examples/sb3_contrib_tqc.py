@@ -1,8 +1,8 @@
 """Train sb3-contrib's TQC on a HyTL task's flat id.
 
 TQC (truncated quantile critics) is an off-policy algorithm for ``Box`` actions, so it takes
-the flat ids' ``Box(-1, 1, (13,))`` action (``HyTL-Lift-Flat-v0``: the task under
-``FlattenHybridAction``) as it is. The replay buffer keeps the token ids in their int16 dtype.
+the flat ids' ``Box(-1, 1, (13,))`` action (``HyTL-Lift-Flat-v0``: the task built with
+``action_space="flat"``) as it is. The replay buffer keeps the token ids in their int16 dtype.
 
 One torch thread, as ``hytl-train``: the networks are small, and on a shared CPU torch's
 default of one thread per core made TQC 18× slower (0.9 against 16.1 steps/s on 2 busy cores).

@@ -1,7 +1,7 @@
 """Train SB3's PPO on a HyTL task's flat id: the envs need nothing from ``hytl_sb3``.
 
 ``HyTL-Lift-Flat-v0`` is the task with the flat ``Box(-1, 1, (13,))`` action
-(``FlattenHybridAction``: five primitive scores, argmax picks the primitive, then eight
+(:mod:`hytl_envs.actions`: five primitive scores, argmax picks the primitive, then eight
 parameters) and the Dict observation (``MultiInputPolicy``; SB3 feeds the formula's token ids to
 its MLP as numbers). One torch thread, as ``hytl-train`` (small networks on a shared CPU).
 

@@ -130,7 +130,11 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         seed: seed of the model-level randomisation (object sizes drawn when the model is
             built) and of the first :meth:`reset` if that is called without a seed.
         render_mode: ``None`` or ``"rgb_array"`` (offscreen rendering: set ``MUJOCO_GL``,
-            e.g. ``egl`` or ``osmesa``, before the first robosuite import).
+            e.g. ``egl`` or ``osmesa``, before the first robosuite import). Each env renders
+            in a GL context of its own, made at its first frame
+            (:class:`~hytl_envs.simulation.rendering.OffscreenRenderer`), so that envs render side
+            by side and in the forked workers of an async vector env; robosuite's own
+            offscreen renderer is off (render with :meth:`render`, not ``sim.render``).
         max_len: length the formula's token ids are padded to in the observation.
         affordance_penalty: weight of the affordance term, ``r_aff = -affordance_penalty ·
             (1 - affordance)`` (MAPLE: 15).

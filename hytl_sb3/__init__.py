@@ -9,7 +9,7 @@ it; ``tests/test_layers.py`` checks it):
   features extractor;
 * :mod:`hytl_sb3.waypoint_planning`: the GRU waypoint planner and the waypoint guidance;
 * :mod:`hytl_sb3.hybrid_sac`: :class:`HybridSAC`, MAPLE's hybrid SAC over
-  ``FlattenHybridAction`` actions, with its policies, its waypoint rollouts and
+  flat hybrid actions (:mod:`hytl_envs.actions`), with its policies, its waypoint rollouts and
   :func:`~hytl_sb3.hybrid_sac.env_facts.env_facts`, the one reader of a HyTL env's facts;
 * :mod:`hytl_sb3.presets`: the paper's six methods and :func:`~hytl_sb3.presets.make_model`;
 * :mod:`hytl_sb3.runs`: run folders, run options, training and resuming, checkpoints, the

@@ -25,20 +25,26 @@ def load_file(path: Path, name: str) -> ModuleType:
     return module
 
 
-def markdown_code(path: Path, language: str = "python") -> str:
-    """The fenced ``language`` blocks of a Markdown page, joined in page order: a page's code as
-    a test runs it (a docs page and its test cannot drift apart)."""
+def markdown_blocks(path: Path, language: str = "python") -> list[str]:
+    """The fenced ``language`` blocks of a Markdown page, in page order: a page's code as a test
+    runs it, so that a docs page and its test cannot drift apart."""
     blocks, block, inside = [], [], False
     for line in path.read_text().splitlines():
         if not inside and line.strip() == f"```{language}":
             inside, block = True, []
         elif inside and line.strip() == "```":
             inside = False
-            blocks.append("\n".join(block))
+            blocks.append("\n".join(block) + "\n")
         elif inside:
             block.append(line)
     if inside:
         raise ValueError(f"{path}: a ```{language} block is not closed")
-    if not blocks:
-        raise ValueError(f"{path} has no ```{language} block")
-    return "\n\n".join(blocks) + "\n"
+    return blocks
+
+
+def load_code(code: str, directory: Path, name: str) -> ModuleType:
+    """Run ``code`` as the module ``name`` from a file in ``directory`` (:func:`load_file`: its
+    classes pickle, as a script's do)."""
+    path = directory / f"{name}.py"
+    path.write_text(code)
+    return load_file(path, name)

@@ -33,7 +33,7 @@ SB3_LAYERS = (
 #: the longest match wins (``tasks`` is the package of TaskSpec and TASKS, ``tasks.*`` a task).
 ENVS_LAYERS = (
     ("ltl", "primitives", "validation", "logs"),
-    ("tasks", "tasks.common", "tasks.docstring", "simulation", "wrappers", "registration"),
+    ("tasks", "tasks.common", "tasks.docstring", "simulation", "actions", "wrappers", "registration"),
     ("env",),
     ("tasks.*", "scripted", "video", "console"),
 )

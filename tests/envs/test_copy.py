@@ -110,3 +110,18 @@ def test_the_copy_has_no_low_level_observer() -> None:
     assert calls == [0]
     env.close()
     twin.close()
+
+
+@pytest.mark.parametrize("how", sorted(COPIERS))
+def test_a_flat_env_copies_as_a_flat_env(how: str) -> None:
+    env = gymnasium.make("HyTL-Lift-Flat-v0")
+    env.reset(seed=2)
+    env.action_space.seed(2)
+    env.step(env.action_space.sample())
+    twin = COPIERS[how](env)
+    assert twin.unwrapped.action_space == env.unwrapped.action_space == gymnasium.spaces.Box(-1, 1, (13,))
+    for _ in range(3):
+        action = env.action_space.sample()
+        assert_same_transition(env.step(action), twin.step(action))
+    env.close()
+    twin.close()

@@ -7,18 +7,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from file_modules import markdown_code
+from file_modules import load_code, markdown_blocks
 
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "recipes" / "cleanrl.md"
 
 
 def test_the_cleanrl_recipe_trains_sac_on_a_flat_id_and_reads_the_final_infos(
-    one_torch_thread: None, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    one_torch_thread: None,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
 ) -> None:
     threads: list[int] = []
     monkeypatch.setattr(torch, "set_num_threads", threads.append)  # recorded; the fixture set one
-    namespace: dict = {"__name__": "cleanrl_recipe"}
-    exec(compile(markdown_code(PAGE), str(PAGE), "exec"), namespace)
+    [code] = markdown_blocks(PAGE)
+    namespace = vars(load_code(code, tmp_path, "cleanrl_recipe"))
 
     assert threads == [1]
     episodes = len(namespace["episode_returns"])
