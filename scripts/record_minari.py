@@ -38,6 +38,7 @@ import gymnasium
 import numpy as np
 
 import hytl_envs  # noqa: F401  (registers the ids)
+from hytl_envs.actions import flatten_action
 from hytl_envs.console import ScriptParser, env_id, formula, positive_int, quiet_robosuite
 from hytl_envs.registration import FLAT_ENV_IDS
 from hytl_envs.scripted import make_policy
@@ -152,12 +153,12 @@ def record(
     collector = minari.DataCollector(env, record_infos=True)
     try:
         scripted = make_policy(env)  # hybrid actions, from the env's public interface
-        flatten = env.get_wrapper_attr("flatten") if task_id in FLAT_ENV_IDS else None
+        flat = task_id in FLAT_ENV_IDS
 
         def policy(observation: dict[str, np.ndarray]) -> Any:
             action = scripted(observation)
-            # a flat id's action: the one-hot scores and parameters of FlattenHybridAction
-            return action if flatten is None else flatten(action)
+            # a flat id's env takes the one-hot scores and the parameters in one Box
+            return flatten_action(action) if flat else action
 
         seeds = range(first_seed, first_seed + episodes)
         successes = run_episodes(collector, policy, seeds)
