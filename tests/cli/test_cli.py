@@ -109,6 +109,7 @@ def test_train_refuses_bad_options_at_once(tmp_path: Path, capsys: pytest.Captur
     assert not (tmp_path / "never").exists()
 
 
+@pytest.mark.slow
 def test_interrupted_run_keeps_its_checkpoint_and_resumes(tmp_path: Path, tiny: list[str]) -> None:
     out = tmp_path / "interrupted"
     command = [sys.executable, "-m", "hytl_sb3.cli.train", "--env", "HyTL-Lift-v0", "--algo", "maple"]
@@ -322,6 +323,7 @@ def test_console_scripts_are_installed(capsys: pytest.CaptureFixture[str]) -> No
     assert result.returncode == 0 and "usage: hytl-eval" in result.stdout, result.stderr
 
 
+@pytest.mark.slow
 def test_eval_renders_a_captioned_gif_at_the_control_rate(tmp_path: Path, tiny: list[str]) -> None:
     from PIL import Image
 
@@ -443,6 +445,7 @@ def test_profile_sets_learning_fields_under_the_command_line(tmp_path: Path, tin
         train([*arguments[:-4], "--profile", "laptop", "--steps", "150", "--out", str(tmp_path / "x")])
 
 
+@pytest.mark.slow
 def test_two_subprocess_envs_train_a_real_task_and_resume(tmp_path: Path, tiny: list[str]) -> None:
     # Asking a SubprocVecEnv worker for an attribute its env lacks kills the worker: make_model
     # and HybridSAC.load must ask the real envs only for what they have.

@@ -10,10 +10,13 @@ import sys
 import types
 from pathlib import Path
 
+import pytest
+
 from hytl_envs.logs import ROBOSUITE_LOGGER, quiet_robosuite, robosuite_is_quiet
 from hytl_sb3.runs.callbacks import LowLevelProgressBar
 
 
+@pytest.mark.slow
 def test_a_training_log_reports_each_evaluation_without_robosuite_noise(
     tmp_path: Path, tiny: list[str]
 ) -> None:

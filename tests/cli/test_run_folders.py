@@ -98,6 +98,7 @@ def test_a_resume_names_its_checkpoint_and_step(
     assert line in capsys.readouterr().out.splitlines()
 
 
+@pytest.mark.slow
 def test_by_default_a_milestone_is_kept_at_every_tenth_of_the_budget(tmp_path: Path, tiny: list[str]) -> None:
     out = tmp_path / "defaults"
     train([*LIFT, "--steps", "300", "--eval-every", "300", "--out", str(out), *tiny])  # default checkpoints
@@ -193,6 +194,7 @@ def test_a_bug_while_loading_shows_its_traceback_and_no_checkpoint_is_called_dam
     assert len(RunFolder(run).checkpoints()) == len(RunFolder(finished).checkpoints())
 
 
+@pytest.mark.slow
 def test_the_console_entry_point_prints_a_bug_with_its_traceback(finished: Path, tmp_path: Path) -> None:
     code = (
         "import sys; from stable_baselines3.common.base_class import BaseAlgorithm\n"
@@ -236,6 +238,7 @@ def test_a_malformed_config_is_one_line_and_left_as_it_was(
     assert "this" not in sys.modules  # gymnasium never imported a module named by the file
 
 
+@pytest.mark.slow
 def test_a_failed_set_up_leaves_nothing_and_overwrite_replaces_a_run_without_checkpoint(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny: list[str]
 ) -> None:

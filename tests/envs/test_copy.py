@@ -44,7 +44,14 @@ def assert_same_transition(first: tuple, second: tuple) -> None:
 
 
 @pytest.mark.parametrize("how", sorted(COPIERS))
-@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+@pytest.mark.parametrize(
+    "env_id",
+    # Lift in the default suite, every other task with the slow tests (pytest -m slow)
+    [
+        pytest.param(env_id, marks=() if env_id == "HyTL-Lift-v0" else pytest.mark.slow)
+        for env_id in sorted(ENV_IDS)
+    ],
+)
 def test_copy_mid_episode_continues_bit_identically(env_id: str, how: str) -> None:
     env = gymnasium.make(env_id)
     env.reset(seed=3)

@@ -49,6 +49,7 @@ def test_lift_matches_robosuite_over_150_steps(lift_pair):
     assert env.sim.data.time == stock.sim.data.time
 
 
+@pytest.mark.slow
 def test_stack_matches_robosuite_over_150_steps(make_robosuite_env):
     stock, env, _ = run_stock_and_fast(make_robosuite_env, "Stack", random_actions(STEPS, seed=2))
     assert np.abs(env.sim.data.qpos - stock.sim.data.qpos).max() < TOLERANCE

@@ -44,6 +44,7 @@ def run_episode(env, fast: bool, seed: int) -> tuple[np.ndarray, int, list[np.nd
     return env.sim_env.sim.data.qpos.copy(), info["episode_low_level_steps"], states, rewards
 
 
+@pytest.mark.slow
 def test_fast_loop_matches_robosuite_step(env):
     fast_qpos, fast_steps, fast_states, fast_rewards = run_episode(env, fast=True, seed=21)
     stock_qpos, stock_steps, stock_states, stock_rewards = run_episode(env, fast=False, seed=21)

@@ -185,6 +185,7 @@ def test_check_video_path(monkeypatch, tmp_path):
     assert check_video_path(tmp_path / "new" / "run.gif", make_folder=True).parent.is_dir()
 
 
+@pytest.mark.slow
 def test_the_steps_of_a_call_past_the_budget_count_on_from_it(env):
     with VideoRecorder(env) as recorder:
         env.reset(seed=0)

@@ -45,6 +45,7 @@ def nested(pattern: str, depth: int) -> ltl.Formula:
     raise AssertionError(f"no {pattern} formula of depth {depth}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pattern", LEVELS)
 def test_every_formula_at_the_limit_prints_compares_pickles_and_progresses(pattern: str) -> None:
     formula = nested(pattern, MAX_DEPTH)

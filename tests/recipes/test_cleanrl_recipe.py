@@ -12,6 +12,7 @@ from file_modules import load_code, markdown_blocks
 PAGE = Path(__file__).resolve().parents[2] / "docs" / "recipes" / "cleanrl.md"
 
 
+@pytest.mark.slow
 def test_the_cleanrl_recipe_trains_sac_on_a_flat_id_and_reads_the_final_infos(
     one_torch_thread: None,
     monkeypatch: pytest.MonkeyPatch,

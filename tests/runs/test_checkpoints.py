@@ -367,6 +367,7 @@ def test_a_bug_while_loading_propagates_and_no_checkpoint_is_skipped(
     assert skipped == []
 
 
+@pytest.mark.slow
 def test_the_waypoint_planners_baseline_window_survives_a_resume(make_env) -> None:
     from stable_baselines3.common.logger import configure
 

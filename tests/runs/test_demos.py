@@ -63,6 +63,7 @@ def test_a_method_without_the_scripted_primitives_is_refused() -> None:
         add_demonstrations(model, "HyTL-Lift-v0", 1)
 
 
+@pytest.mark.slow
 def test_hytl_train_demos(tmp_path: Path, tiny: list[str], capsys) -> None:
     out = tmp_path / "demos"
     arguments = ["--env", "HyTL-Lift-v0", "--algo", "maple", "--steps", "150", "--eval-every", "150"]

@@ -77,18 +77,32 @@ def train(
     return model.learn(steps)
 
 
-@pytest.fixture(scope="module")
-def trained_hytl(make_env) -> tuple[HybridSAC, dict[str, th.Tensor]]:
+def hytl_and_its_initial_encoder(
+    make_env: Callable[[], gymnasium.Env], steps: int
+) -> tuple[HybridSAC, dict[str, th.Tensor]]:
     model = make_model("hytl", make_env(), seed=0, **FAST)
     model.set_logger(configure(None, []))
     initial_encoder = {
         k: v.clone() for k, v in model.policy.features_extractor.ltl_encoder.state_dict().items()
     }
     th.set_num_threads(1)
-    model.learn(LEARNING_STEPS)
+    model.learn(steps)
     return model, initial_encoder
 
 
+@pytest.fixture(scope="module")
+def trained_hytl(make_env) -> tuple[HybridSAC, dict[str, th.Tensor]]:
+    """``hytl`` trained until it has learned the fake task (the slow learning test)."""
+    return hytl_and_its_initial_encoder(make_env, LEARNING_STEPS)
+
+
+@pytest.fixture(scope="module")
+def briefly_trained_hytl(make_env) -> tuple[HybridSAC, dict[str, th.Tensor]]:
+    """``hytl`` after 200 gradient steps: enough for the encoder, the logs, the replay and a save."""
+    return hytl_and_its_initial_encoder(make_env, FAST["learning_starts"] + 200)
+
+
+@pytest.mark.slow
 def test_hytl_learns_formula_dependent_primitive_and_state_dependent_parameter(
     trained_hytl, make_env
 ) -> None:
@@ -97,27 +111,29 @@ def test_hytl_learns_formula_dependent_primitive_and_state_dependent_parameter(
     assert scores["return"] >= OPTIMAL_RETURN - 0.15, scores
 
 
+@pytest.mark.slow
 def test_traps_learns_the_fake_task(make_env) -> None:
     scores = evaluate(train(make_env, "traps-tf-ltl"), make_env)
     assert scores["primitive_accuracy"] >= 0.95, scores
     assert scores["return"] >= OPTIMAL_RETURN - 0.15, scores
 
 
+@pytest.mark.slow
 def test_maple_without_the_formula_stays_at_chance_on_the_primitive(make_env) -> None:
     scores = evaluate(train(make_env, "maple"), make_env)
     assert scores["primitive_accuracy"] <= 0.65, scores  # chance is 0.5: the formula is invisible
     assert scores["parameter_score"] >= 0.85, scores  # the state-dependent part is learned
 
 
-def test_encoder_weights_change_during_training(trained_hytl) -> None:
-    model, initial = trained_hytl
+def test_encoder_weights_change_during_training(briefly_trained_hytl) -> None:
+    model, initial = briefly_trained_hytl
     final = model.policy.features_extractor.ltl_encoder.state_dict()
     changed = [name for name in initial if not th.equal(initial[name], final[name])]
     assert "token_embedding.weight" in changed and any(name.startswith("blocks.") for name in changed)
 
 
-def test_train_keys_are_logged(trained_hytl) -> None:
-    model, _ = trained_hytl
+def test_train_keys_are_logged(briefly_trained_hytl) -> None:
+    model, _ = briefly_trained_hytl
     logged = set(model.logger.name_to_value)
     expected = {
         "train/critic_loss",
@@ -134,8 +150,8 @@ def test_train_keys_are_logged(trained_hytl) -> None:
     assert expected <= logged, expected - logged
 
 
-def test_replay_stores_the_current_waypoint(trained_hytl) -> None:
-    model, _ = trained_hytl
+def test_replay_stores_the_current_waypoint(briefly_trained_hytl) -> None:
+    model, _ = briefly_trained_hytl
     buffer = model.replay_buffer
     stored = buffer.observations["waypoint"][: buffer.pos, 0]
     assert stored.shape == (buffer.pos, 3) and np.isfinite(stored).all()
@@ -149,8 +165,8 @@ def first_observations(make_env: Callable[[], gymnasium.Env], episodes: int) -> 
     return {key: np.stack([o[key] for o in observations]) for key in observations[0]}
 
 
-def test_save_load_round_trip_predicts_the_same(trained_hytl, make_env, tmp_path: Path) -> None:
-    model, _ = trained_hytl
+def test_save_load_round_trip_predicts_the_same(briefly_trained_hytl, make_env, tmp_path: Path) -> None:
+    model, _ = briefly_trained_hytl
     batch = first_observations(make_env, 20)
     expected, _ = model.predict(batch, deterministic=True)
     path = tmp_path / "hytl.zip"
@@ -194,6 +210,7 @@ def test_same_seed_same_result(make_env) -> None:
     np.testing.assert_array_equal(run(), run())
 
 
+@pytest.mark.slow
 def test_vec_envs_evaluate_policy_and_callbacks(make_env) -> None:
     class CountSteps(BaseCallback):
         def __init__(self) -> None:

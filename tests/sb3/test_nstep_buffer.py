@@ -73,6 +73,7 @@ def test_the_same_samples_as_sb3s_box_buffer() -> None:
 TINY = small_model_settings(batch_size=16, learning_starts=20, buffer_size=500, net_arch=(16, 16))
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("one_torch_thread")
 def test_hybrid_sac_learns_with_n_step_targets(make_env) -> None:
     model = make_model("hytl", make_env(), seed=0, n_steps=3, **TINY)

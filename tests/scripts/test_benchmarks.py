@@ -41,6 +41,7 @@ def test_bench_ltl_times_the_progression_it_checks() -> None:
     assert figures(rf"formula size {NUMBER} -> {NUMBER} tokens", out) == [239, 179]  # 40 · 6 − 1, 20 advanced
 
 
+@pytest.mark.slow
 def test_bench_train_takes_every_gradient_step_it_times() -> None:
     out = run_script(
         "bench_train.py", "--steps", "2", "--rounds", "1", "--batch-size", "16", "--transitions", "64"
@@ -72,6 +73,7 @@ def test_bench_train_fails_loudly_when_a_model_takes_no_step() -> None:
         bench_train.train_checked(model, 3, 16)
 
 
+@pytest.mark.slow
 def test_bench_predict_prints_hytl_beside_maple() -> None:
     out = run_script("bench_predict.py", "--calls", "3", "--rounds", "1", "--episodes", "1", "--threads", "1")
     hytl, maple, ratio = figures(
@@ -87,6 +89,7 @@ def test_bench_predict_prints_hytl_beside_maple() -> None:
     assert "outputs identical with and without the cache: yes" in out
 
 
+@pytest.mark.slow
 def test_bench_physics_steps_all_three_sides() -> None:
     out = run_script("bench_physics.py", "--steps", "5", "--repeats", "1")
     stock, fast, raw = (
@@ -97,6 +100,7 @@ def test_bench_physics_steps_all_three_sides() -> None:
     assert figures(rf"fast / stock\s*:\s*{NUMBER}x", out)[0] == pytest.approx(fast / stock, rel=0.05)
 
 
+@pytest.mark.slow
 def test_bench_env_steps_the_hytl_and_stock_envs() -> None:
     out = run_script(
         "bench_env.py", "--steps", "10", "--resets", "1", "--tasks", "HyTL-Lift-v0", "--vec-seconds", "0"
@@ -106,6 +110,7 @@ def test_bench_env_steps_the_hytl_and_stock_envs() -> None:
     assert min(hytl, stock, raw) > 0 and ratio == pytest.approx(hytl / stock, rel=0.05)
 
 
+@pytest.mark.slow
 def test_bench_env_with_no_task_runs_the_vector_comparison_alone() -> None:
     out = run_script("bench_env.py", "--tasks", "--vec-seconds", "0.4", "--workers", "1")
     assert "task " not in out and "low-level control steps/s" not in out  # no empty table
@@ -119,6 +124,7 @@ def test_bench_env_with_no_task_runs_the_vector_comparison_alone() -> None:
     assert nothing.returncode == 2 and nothing.stderr.startswith("error: nothing to benchmark")
 
 
+@pytest.mark.slow
 def test_fingerprint_is_reproducible_and_sees_a_change_of_behaviour(monkeypatch) -> None:
     fingerprint = load_script("fingerprint")
     first = fingerprint.fingerprint("maple", "cpu", 45, 2)

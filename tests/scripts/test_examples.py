@@ -40,6 +40,7 @@ def test_every_example_is_run_by_a_test() -> None:
         assert f'load("{name}")' in (root / test_module).read_text(), name
 
 
+@pytest.mark.slow
 def test_ppo_trains_on_the_flat_id(thread_settings: list[int]) -> None:
     model = load("sb3_ppo").main(steps=64, n_steps=32)
     assert thread_settings == [1]
@@ -48,6 +49,7 @@ def test_ppo_trains_on_the_flat_id(thread_settings: list[int]) -> None:
     assert np.isfinite(model.logger.name_to_value["train/value_loss"])
 
 
+@pytest.mark.slow
 def test_tqc_trains_on_the_flat_id(thread_settings: list[int]) -> None:
     model = load("sb3_contrib_tqc").main(steps=40, learning_starts=20)
     assert thread_settings == [1]
