@@ -57,22 +57,25 @@ ROBOT_STATE_DIM = ROBOT_STATE.stop
 #: practice; the state is clipped to it so that ``observation_space.contains(obs)`` always holds.
 STATE_BOUND = 10.0
 
-#: The keys of every ``info``, at :meth:`HyTLEnv.reset` and at every :meth:`HyTLEnv.step`
-#: (what each holds: :data:`hytl_envs.tasks.docstring.INFO`).
-INFO_KEYS = (
-    "r_env",
-    "r_aff",
-    "r_phi",
-    "affordance",
-    "label_vector",
-    "ltl",
-    "primitive",
-    "primitive_reached",
-    "low_level_steps",
-    "episode_low_level_steps",
-    "is_success",
-    "eef_pos",
-)
+#: The dtype of each ``info`` value, at :meth:`HyTLEnv.reset` and at every :meth:`HyTLEnv.step`
+#: (arrays or numpy scalars of that dtype; ``str`` for the text ones; what each holds:
+#: :data:`hytl_envs.tasks.docstring.INFO`).
+INFO_DTYPES: dict[str, type] = {
+    "r_env": np.float64,
+    "r_aff": np.float64,
+    "r_phi": np.float64,
+    "affordance": np.float64,
+    "label_vector": np.bool_,
+    "ltl": str,
+    "primitive": str,
+    "primitive_reached": np.bool_,
+    "low_level_steps": np.int64,
+    "episode_low_level_steps": np.int64,
+    "is_success": np.bool_,
+    "eef_pos": np.float64,
+}
+#: The keys of ``info``, the same at :meth:`HyTLEnv.reset` and at every step.
+INFO_KEYS = tuple(INFO_DTYPES)
 
 #: What :attr:`HyTLEnv.low_level_observer` is called with: the command being executed (``None``
 #: at reset) and the episode's low-level steps so far.

@@ -20,22 +20,12 @@ from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from hytl_envs.actions import flatten_action
+from hytl_envs.env import INFO_DTYPES
 from hytl_envs.registration import ENV_IDS, FLAT_ENV_IDS, flat_id
 from hytl_envs.wrappers import FlattenHybridAction
 
 #: The dtype of each ``info`` array of a vector env (the text keys, ``ltl`` and ``primitive``, aside).
-VECTOR_INFO_DTYPES = {
-    "r_env": np.float64,
-    "r_aff": np.float64,
-    "r_phi": np.float64,
-    "affordance": np.float64,
-    "label_vector": np.bool_,
-    "primitive_reached": np.bool_,
-    "low_level_steps": np.int64,
-    "episode_low_level_steps": np.int64,
-    "is_success": np.bool_,
-    "eef_pos": np.float64,
-}
+VECTOR_INFO_DTYPES = {key: dtype for key, dtype in INFO_DTYPES.items() if dtype is not str}
 
 
 @pytest.fixture(scope="module", params=sorted(FLAT_ENV_IDS))

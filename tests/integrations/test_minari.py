@@ -11,25 +11,14 @@ import numpy as np
 import pytest
 from file_modules import load_file
 
-from hytl_envs.env import INFO_KEYS
+from hytl_envs.env import INFO_DTYPES, INFO_KEYS
 
 pytestmark = pytest.mark.integrations
 minari = pytest.importorskip("minari")
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "record_minari.py"
 #: The dtype of every recorded ``info`` array but the text ones (``ltl``, ``primitive``).
-INFO_DTYPES = {
-    "r_env": np.float64,
-    "r_aff": np.float64,
-    "r_phi": np.float64,
-    "affordance": np.float64,
-    "label_vector": np.bool_,
-    "primitive_reached": np.bool_,
-    "low_level_steps": np.int64,
-    "episode_low_level_steps": np.int64,
-    "is_success": np.bool_,
-    "eef_pos": np.float64,
-}
+INFO_DTYPES = {key: dtype for key, dtype in INFO_DTYPES.items() if dtype is not str}
 
 
 @pytest.fixture()
