@@ -67,12 +67,13 @@ def _read_plain(run_dir: Path, keys: tuple[str, ...]) -> dict[str, tuple[list[fl
                     if row.get(key[len(EVAL_PREFIX) :]):
                         curves[key][0].append(float(row["low_level_steps"]))
                         curves[key][1].append(float(row[key[len(EVAL_PREFIX) :]]))
+    training_keys = [key for key in keys if key not in evaluation_keys]  # eval/* is read once, above
     for path in sessions:
         with path.open(newline="") as file:
             for row in csv.DictReader(file):
                 if not row.get(STEP_KEY):
                     continue
-                for key in keys:
+                for key in training_keys:
                     if row.get(key):
                         curves[key][0].append(float(row[STEP_KEY]))
                         curves[key][1].append(float(row[key]))

@@ -78,3 +78,14 @@ def test_table_every_writes_the_window_means_beside_the_figure(plot_train_logs, 
     assert plot_train_logs.main(args) == 0
     rows = out.with_suffix(".md").read_text().splitlines()
     assert rows[2:] == ["| run | 0k–5k | 2 |", "| run | 5k–10k | 5 |"]
+
+
+def test_eval_keys_are_read_once_when_the_training_log_has_them_too(plot_train_logs, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    folder = run / "logs" / "session_0"
+    folder.mkdir(parents=True)
+    # the training callback logs eval/success_rate into progress.csv as well
+    (folder / "progress.csv").write_text("time/low_level_steps,eval/success_rate\n1000,0.0\n2000,0.25\n")
+    (run / "evaluations.csv").write_text("low_level_steps,success_rate\n1000,0.0\n2000,0.25\n")
+    curves = plot_train_logs.read_log(run, ("eval/success_rate",))
+    assert curves["eval/success_rate"] == ([1000.0, 2000.0], [0.0, 0.25])
