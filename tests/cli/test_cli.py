@@ -310,6 +310,53 @@ def test_q_bias_compares_the_critic_with_the_return_that_followed(runs, tmp_path
     assert err.startswith("error: ") and "replay_buffer.npz" in err and err.count("\n") == 1
 
 
+def test_probe_grasp_aim_tells_the_inputs_that_move_the_aim(runs, tmp_path, capsys) -> None:
+    import torch as th
+    from file_modules import load_file
+
+    from hytl_sb3.runs.envs import make_vec_env
+    from hytl_sb3.runs.models import load_run_model, read_run
+
+    probe = load_file(Path(__file__).parents[2] / "scripts" / "probe_grasp_aim.py", "probe_grasp_aim")
+    hytl, maple = runs[("hytl", 0)], runs[("maple", 0)]
+    result = probe.probe_run(maple, None, None, rows=10)
+    assert result["states"] == 10 and 0.0 <= result["inside_share"] <= 1.0
+    assert result["moved"]["ltl"] == 0.0  # maple does not read the formula
+    assert result["moved"]["objects"] > 0.0 and "waypoint_r2" not in result
+
+    early = _first_checkpoint_steps(hytl)
+    newest = probe.probe_run(hytl, None, None, rows=10)
+    older = probe.probe_run(hytl, None, early, rows=10)
+    assert newest["moved"]["waypoint"] > 0.0  # hytl reads its waypoint
+    assert older["checkpoint"] == newest["checkpoint"] and older["weights"] == f"step_{int(early):09d}"
+    assert older["median_error"].tolist() != newest["median_error"].tolist()
+
+    # R²: a waypoint that is the object's position tells all of it, a shuffled one nothing.
+    options, preset, run_id = read_run(RunFolder(hytl))[1:]
+    env = make_vec_env(options.env, preset, 1, None, dict(options.env_kwargs), "dummy")
+    policy = load_run_model(RunFolder(hytl), env, recorded=(options, preset, run_id))[0].policy
+    env.close()
+    state = th.rand(200, *policy.observation_space["state"].shape)
+    observations = {
+        "state": state,
+        "ltl": th.as_tensor(np.tile(policy.observation_space["ltl"].sample(), (200, 1))),
+        "waypoint": state[:, probe.FIRST_OBJECT_POS].clone(),
+    }
+    np.testing.assert_allclose(probe.probe_aim(policy, observations)["waypoint_r2"], 1.0, atol=1e-9)
+    observations["waypoint"] = observations["waypoint"][th.randperm(200)]
+    assert (probe.probe_aim(policy, observations)["waypoint_r2"] < 0.2).all()
+
+    copy = tmp_path / "run"
+    shutil.copytree(hytl, copy)
+    (copy / "checkpoints" / f"step_{int(early):09d}" / "replay_buffer.npz").unlink(missing_ok=True)
+    assert probe.main([str(copy), "--checkpoint", early]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "replay_buffer.npz" in err and err.count("\n") == 1
+    assert probe.main([str(copy), "--rows", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "inside the grasp box" in out and "from the waypoint" in out and "Q(grasp, aim)" in out
+
+
 def test_console_scripts_are_installed(capsys: pytest.CaptureFixture[str]) -> None:
     # Every script is on PATH and its entry point prints its usage; one of them is also run as a
     # process (each start imports torch and robosuite: seconds, so not all four).

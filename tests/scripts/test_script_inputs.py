@@ -30,6 +30,7 @@ BAD_INPUT = {
     "examples/torchrl_rollout.py": (["--env", "HyTL-Lift-Flat-v9"], "unknown env id 'HyTL-Lift-Flat-v9'"),
     "scripts/plot_train_logs.py": (["run", "--labels", "a", "b", "--out", "f.png"], "2 labels for 1 runs"),
     "scripts/q_bias.py": (["no-such-run"], "'no-such-run' is not a run folder of hytl-train"),
+    "scripts/probe_grasp_aim.py": (["run", "--rows", "0"], "argument --rows: expected a positive integer, got 0"),
     "scripts/record_minari.py": (["HyTL-Lift-v0", "--episodes", "0"], "argument --episodes: expected a positive integer, got 0"),
 }  # fmt: skip
 

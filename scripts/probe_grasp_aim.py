@@ -1,0 +1,191 @@
+"""Where does the grasp head aim, and which input moves its aim? A probe on a run's stored states.
+
+Loads a checkpoint of a ``hytl-train`` run that holds its replay buffer (the newest
+``--keep-checkpoints`` do), takes its newest ``--rows`` stored states (the states the run called
+a primitive in), and prints, for the deterministic grasp (the squashed mean of the grasp head):
+
+- **the aim error**: the distance of the grasp target from the first object of the task's
+  object state (the one its formula grasps first: Lift's cube, Stack's cubeA, ...) in x, y and
+  z, and the share of states whose target lies inside the grasp affordance box around it (±3 cm
+  on each axis: a grasp there earns no affordance penalty, what ``rollout/grasp_hits`` counts
+  for the sampled grasps);
+- **what moves the aim**: the mean change of the grasp target when one input is taken from
+  another stored state (the rows permuted) and the rest kept: the object state, the robot
+  state, the formula tokens and, where the run plans waypoints, the waypoint. An input the
+  networks do not read moves it by exactly 0;
+- **what the waypoint tells** (runs with waypoints): R² of a linear fit of the object's x and y
+  on the waypoint, which is near 0 when the waypoint carries nothing about where the object is;
+- **the critic's preference**: ``Q(grasp, aim) − Q(atomic, its mean)``, the minimum over the
+  Q-networks, on the same states.
+
+``--weights`` reads the networks from another checkpoint of the run (one whose replay buffer was
+dropped, an older milestone) and probes them on the states of ``--checkpoint``::
+
+    python scripts/probe_grasp_aim.py RUN_DIR --checkpoint 283121 --weights 100008
+
+docs/learning/stack.md ("Why `hytl` aims worse than `maple`") has the numbers of the Stack runs.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from hytl_envs.console import ScriptParser, positive_int, quiet_robosuite
+from hytl_envs.env import OBJECT_STATE, ROBOT_STATE
+from hytl_envs.primitives import PRIMITIVE_NAMES, PrimitiveConfig, decode
+from hytl_sb3.runs import RunError, RunFolder
+from hytl_sb3.runs.checkpoints import checkpoint_for, newest_intact, validate_checkpoint
+from hytl_sb3.runs.envs import make_vec_env
+from hytl_sb3.runs.models import load_run_model, read_run, report_skipped
+
+#: ``"state"`` columns of the first object's position: every task's object state begins with it.
+FIRST_OBJECT_POS = slice(OBJECT_STATE.start, OBJECT_STATE.start + 3)
+#: Half-width of the grasp affordance box (the default primitive geometry's, every task's).
+GRASP_BOX = PrimitiveConfig().affordance_thresholds["grasp"]
+
+
+def grasp_targets(policy: Any, observations: dict[str, th.Tensor]) -> np.ndarray:
+    """``(N, 3)`` world-frame targets of the deterministic grasp in each state."""
+    grasp = PRIMITIVE_NAMES.index("grasp")
+    with th.no_grad():
+        features = policy.extract_features(observations, policy.features_extractor)
+        _, mean, _ = policy.actor.heads(features)
+    parameters = th.tanh(mean[:, grasp]).cpu().numpy().astype(np.float64)  # the squashed mean
+    config = PrimitiveConfig()
+    return np.stack([decode(grasp, row, config).target for row in parameters])
+
+
+def _swapped(observations: dict[str, th.Tensor], key: str, columns: slice | None, order: th.Tensor):
+    """The observations with ``key`` (its ``columns``, or all of it) taken from the rows ``order``."""
+    value = observations[key].clone()
+    if columns is None:
+        value = value[order]
+    else:
+        value[:, columns] = observations[key][order][:, columns]
+    return {**observations, key: value}
+
+
+def probe_aim(policy: Any, observations: dict[str, th.Tensor], seed: int = 0) -> dict[str, Any]:
+    """The probe's numbers (see the module docstring) for a policy on a batch of observations."""
+    targets = grasp_targets(policy, observations)
+    first_object = observations["state"][:, FIRST_OBJECT_POS].cpu().numpy().astype(np.float64)
+    error = np.abs(targets - first_object)
+    result: dict[str, Any] = {
+        "states": len(targets),
+        "median_error": np.median(error, axis=0),
+        "inside_share": float((error <= np.asarray(GRASP_BOX)).all(axis=1).mean()),
+    }
+    order = th.as_tensor(np.random.default_rng(seed).permutation(len(targets)))
+    inputs: dict[str, tuple[str, slice | None]] = {
+        "objects": ("state", OBJECT_STATE),
+        "robot": ("state", ROBOT_STATE),
+    }
+    inputs.update({key: (key, None) for key in observations if key != "state"})
+    result["moved"] = {
+        name: float(
+            np.linalg.norm(
+                grasp_targets(policy, _swapped(observations, key, columns, order)) - targets, axis=1
+            ).mean()
+        )
+        for name, (key, columns) in inputs.items()
+    }
+    if "waypoint" in observations:
+        waypoint = observations["waypoint"].cpu().numpy().astype(np.float64)
+        design = np.column_stack([waypoint, np.ones(len(waypoint))])
+        xy = first_object[:, :2]
+        fitted = design @ np.linalg.lstsq(design, xy, rcond=None)[0]
+        result["waypoint_r2"] = 1.0 - ((xy - fitted) ** 2).sum(0) / ((xy - xy.mean(0)) ** 2).sum(0)
+    with th.no_grad():
+        features = policy.extract_features(observations, policy.features_extractor)
+        _, mean, _ = policy.actor.heads(features)
+        minimum_q = []
+        for name in ("grasp", "atomic"):
+            primitive = PRIMITIVE_NAMES.index(name)
+            one_hot = th.zeros(len(targets), policy.num_primitives)  # the critic reads a 0/1 one-hot
+            one_hot[:, primitive] = 1.0
+            actions = th.cat([one_hot, th.tanh(mean[:, primitive])], dim=1)
+            minimum_q.append(policy.critic(features, actions).min(dim=0).values.cpu().numpy())
+    gap = minimum_q[0] - minimum_q[1]
+    result["q_gap"], result["q_gap_positive"] = float(gap.mean()), float((gap > 0).mean())
+    return result
+
+
+def probe_run(
+    run_dir: Path, checkpoint: str | None, weights: str | None, rows: int, seed: int = 0
+) -> dict[str, Any]:
+    """:func:`probe_aim` of a run's checkpoint (or ``weights``) on its newest ``rows`` stored states."""
+    run = RunFolder(run_dir)
+    recorded = read_run(run)[1:]
+    options, preset, run_id = recorded
+    if checkpoint is None:
+        states_from, _ = newest_intact(run, run_id, on_skip=report_skipped("probe_grasp_aim"))
+    else:
+        states_from = checkpoint_for(run, checkpoint, interval=options.checkpoint_every)
+        validate_checkpoint(states_from.path, run_id)
+    if not states_from.replay_buffer.is_file():
+        raise RunError(f"{states_from.path} holds no replay buffer (only the newest checkpoints keep theirs)")
+    env = make_vec_env(options.env, preset, 1, None, dict(options.env_kwargs), "dummy")
+    try:
+        chosen = states_from.name if weights is None else weights
+        model, weights_from = load_run_model(run, env, chosen, tool="probe_grasp_aim", recorded=recorded)
+    finally:
+        env.close()
+    with np.load(states_from.replay_buffer, allow_pickle=False) as stored:
+        meta = stored["__meta__"]
+        filled = int(meta[2]) if bool(meta[1]) else int(meta[0])
+        arrays = {
+            name.split("/", 1)[1]: stored[name][:filled]
+            for name in stored.files
+            if name.startswith("observations/")
+        }
+    flat = {key: value.reshape(-1, *value.shape[2:])[-rows:] for key, value in arrays.items()}
+    policy = model.policy
+    policy.set_training_mode(False)
+    observations, _ = policy.obs_to_tensor(flat)
+    result = probe_aim(policy, observations, seed)
+    result["checkpoint"] = states_from.name
+    result["weights"] = weights_from.name
+    result["preset"] = preset.name
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = ScriptParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path, help="a hytl-train run folder")
+    parser.add_argument("--checkpoint", help="checkpoint (name or step count) whose stored states are probed")
+    parser.add_argument("--weights", help="checkpoint whose networks are probed (default: --checkpoint's)")
+    parser.add_argument("--rows", type=positive_int, default=20_000, help="newest stored states (20000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the row permutation (0)")
+    parser.add_verbose()
+    args = parser.parse_args(argv)
+    quiet_robosuite(verbose=args.verbose)
+    th.set_num_threads(1)
+    try:
+        result = probe_run(args.run_dir, args.checkpoint, args.weights, args.rows, args.seed)
+    except RunError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    x, y, z = 100 * result["median_error"]
+    print(
+        f"{args.run_dir} ({result['preset']}), weights {result['weights']} on the {result['states']} "
+        f"newest states of {result['checkpoint']}:\n"
+        f"  grasp aim error, median x {x:.1f} y {y:.1f} z {z:.1f} cm; inside the grasp box: "
+        f"{result['inside_share']:.2f}"
+    )
+    for name, moved in result["moved"].items():
+        print(f"  aim moved by another state's {name:<9} {100 * moved:5.1f} cm")
+    if "waypoint_r2" in result:
+        print("  R² of the object's x, y from the waypoint: {:.2f}, {:.2f}".format(*result["waypoint_r2"]))
+    print(
+        f"  Q(grasp, aim) − Q(atomic, mean): {result['q_gap']:+.2f} ({result['q_gap_positive']:.0%} of the states > 0)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
