@@ -19,9 +19,12 @@ a primitive in), and prints, for the deterministic grasp (the squashed mean of t
   Q-networks, on the same states.
 
 ``--weights`` reads the networks from another checkpoint of the run (one whose replay buffer was
-dropped, an older milestone) and probes them on the states of ``--checkpoint``::
+dropped, an older milestone) and probes them on the states of ``--checkpoint``; ``--states-of``
+takes the states from another run of the task, so that two runs are probed on the same states
+(the observation keys the probed run does not read are dropped)::
 
     python scripts/probe_grasp_aim.py RUN_DIR --checkpoint 283121 --weights 100008
+    python scripts/probe_grasp_aim.py MAPLE_RUN --weights 100012 --states-of RUN_DIR --checkpoint 283121
 
 docs/learning/stack.md ("Why `hytl` aims worse than `maple`") has the numbers of the Stack runs.
 """
@@ -41,6 +44,7 @@ from hytl_envs.primitives import PRIMITIVE_NAMES, PrimitiveConfig, decode
 from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.checkpoints import checkpoint_for, newest_intact, validate_checkpoint
 from hytl_sb3.runs.envs import make_vec_env
+from hytl_sb3.runs.folder import Checkpoint
 from hytl_sb3.runs.models import load_run_model, read_run, report_skipped
 
 #: ``"state"`` columns of the first object's position: every task's object state begins with it.
@@ -115,38 +119,69 @@ def probe_aim(policy: Any, observations: dict[str, th.Tensor], seed: int = 0) ->
     return result
 
 
+def stored_states(
+    run: RunFolder, checkpoint: str | None, rows: int
+) -> tuple[Checkpoint, dict[str, np.ndarray]]:
+    """A checkpoint of ``run`` (``None``: the newest) and the newest ``rows`` observations of its
+    replay buffer, oldest first, one row per stored state.
+
+    :raises RunError: for a damaged run or checkpoint, or one that holds no replay buffer
+    """
+    options, _, run_id = read_run(run)[1:]
+    if checkpoint is None:
+        chosen, _ = newest_intact(run, run_id, on_skip=report_skipped("probe_grasp_aim"))
+    else:
+        chosen = checkpoint_for(run, checkpoint, interval=options.checkpoint_every)
+        validate_checkpoint(chosen.path, run_id)
+    if not chosen.replay_buffer.is_file():
+        raise RunError(f"{chosen.path} holds no replay buffer (only the newest checkpoints keep theirs)")
+    with np.load(chosen.replay_buffer, allow_pickle=False) as stored:
+        position, wrapped = int(stored["__meta__"][0]), bool(stored["__meta__"][1])
+        arrays = {
+            name.split("/", 1)[1]: stored[name] for name in stored.files if name.startswith("observations/")
+        }
+    if wrapped:  # a wrapped buffer's oldest row is at its write position
+        arrays = {key: np.roll(value, -position, axis=0) for key, value in arrays.items()}
+    return chosen, {key: value.reshape(-1, *value.shape[2:])[-rows:] for key, value in arrays.items()}
+
+
 def probe_run(
-    run_dir: Path, checkpoint: str | None, weights: str | None, rows: int, seed: int = 0
+    run_dir: Path,
+    checkpoint: str | None,
+    weights: str | None,
+    rows: int,
+    seed: int = 0,
+    states_of: Path | None = None,
 ) -> dict[str, Any]:
-    """:func:`probe_aim` of a run's checkpoint (or ``weights``) on its newest ``rows`` stored states."""
+    """:func:`probe_aim` of a run's networks on stored states.
+
+    :param checkpoint: the checkpoint whose replay buffer holds the states (``None``: the newest)
+    :param weights: the checkpoint whose networks are probed (``None``: the states' checkpoint,
+        or the newest one of ``run_dir`` when the states come from another run)
+    :param states_of: another run folder of the same task to take the states from (so that two
+        runs are probed on the same states); observation keys the probed run does not read are
+        dropped
+    :raises RunError: for a damaged run, a checkpoint without replay buffer, or states that lack
+        an observation the probed run reads
+    """
     run = RunFolder(run_dir)
     recorded = read_run(run)[1:]
-    options, preset, run_id = recorded
-    if checkpoint is None:
-        states_from, _ = newest_intact(run, run_id, on_skip=report_skipped("probe_grasp_aim"))
-    else:
-        states_from = checkpoint_for(run, checkpoint, interval=options.checkpoint_every)
-        validate_checkpoint(states_from.path, run_id)
-    if not states_from.replay_buffer.is_file():
-        raise RunError(f"{states_from.path} holds no replay buffer (only the newest checkpoints keep theirs)")
+    options, preset, _ = recorded
+    states_from, states = stored_states(RunFolder(states_of or run_dir), checkpoint, rows)
     env = make_vec_env(options.env, preset, 1, None, dict(options.env_kwargs), "dummy")
     try:
-        chosen = states_from.name if weights is None else weights
+        chosen = weights if weights is not None or states_of is not None else states_from.name
         model, weights_from = load_run_model(run, env, chosen, tool="probe_grasp_aim", recorded=recorded)
     finally:
         env.close()
-    with np.load(states_from.replay_buffer, allow_pickle=False) as stored:
-        meta = stored["__meta__"]
-        filled = int(meta[2]) if bool(meta[1]) else int(meta[0])
-        arrays = {
-            name.split("/", 1)[1]: stored[name][:filled]
-            for name in stored.files
-            if name.startswith("observations/")
-        }
-    flat = {key: value.reshape(-1, *value.shape[2:])[-rows:] for key, value in arrays.items()}
     policy = model.policy
+    missing = sorted(set(policy.observation_space.spaces) - set(states))
+    if missing:
+        raise RunError(
+            f"the states of {states_of or run_dir} lack {', '.join(missing)}, which {run_dir} reads"
+        )
     policy.set_training_mode(False)
-    observations, _ = policy.obs_to_tensor(flat)
+    observations, _ = policy.obs_to_tensor({key: states[key] for key in policy.observation_space.spaces})
     result = probe_aim(policy, observations, seed)
     result["checkpoint"] = states_from.name
     result["weights"] = weights_from.name
@@ -161,19 +196,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--weights", help="checkpoint whose networks are probed (default: --checkpoint's)")
     parser.add_argument("--rows", type=positive_int, default=20_000, help="newest stored states (20000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the row permutation (0)")
+    parser.add_argument(
+        "--states-of", type=Path, help="take the stored states from this run folder of the same task instead"
+    )
     parser.add_verbose()
     args = parser.parse_args(argv)
     quiet_robosuite(verbose=args.verbose)
     th.set_num_threads(1)
     try:
-        result = probe_run(args.run_dir, args.checkpoint, args.weights, args.rows, args.seed)
+        result = probe_run(args.run_dir, args.checkpoint, args.weights, args.rows, args.seed, args.states_of)
     except RunError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     x, y, z = 100 * result["median_error"]
     print(
         f"{args.run_dir} ({result['preset']}), weights {result['weights']} on the {result['states']} "
-        f"newest states of {result['checkpoint']}:\n"
+        f"newest states of {args.states_of or args.run_dir} {result['checkpoint']}:\n"
         f"  grasp aim error, median x {x:.1f} y {y:.1f} z {z:.1f} cm; inside the grasp box: "
         f"{result['inside_share']:.2f}"
     )

@@ -19,7 +19,7 @@ import pytest
 from hytl_sb3.cli import evaluate, explain, plot
 from hytl_sb3.cli.common import UsageError
 from hytl_sb3.cli.train import train
-from hytl_sb3.runs import RunFolder
+from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.checkpoints import newest_intact
 
 #: A short Lift run of the maple preset.
@@ -330,6 +330,12 @@ def test_probe_grasp_aim_tells_the_inputs_that_move_the_aim(runs, tmp_path, caps
     assert newest["moved"]["waypoint"] > 0.0  # hytl reads its waypoint
     assert older["checkpoint"] == newest["checkpoint"] and older["weights"] == f"step_{int(early):09d}"
     assert older["median_error"].tolist() != newest["median_error"].tolist()
+    # Two runs on the same states: maple's networks on hytl's states (the waypoint dropped), not
+    # the other way round (maple's states have no waypoint).
+    crossed = probe.probe_run(maple, None, None, rows=10, states_of=hytl)
+    assert crossed["checkpoint"] == newest["checkpoint"] and "waypoint" not in crossed["moved"]
+    with pytest.raises(RunError, match="lack waypoint"):
+        probe.probe_run(hytl, None, None, rows=10, states_of=maple)
 
     # R²: a waypoint that is the object's position tells all of it, a shuffled one nothing.
     options, preset, run_id = read_run(RunFolder(hytl))[1:]
