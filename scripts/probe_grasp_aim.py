@@ -23,7 +23,7 @@ dropped, an older milestone) and probes them on the states of ``--checkpoint``; 
 takes the states from another run of the task, so that two runs are probed on the same states
 (the observation keys the probed run does not read are dropped)::
 
-    python scripts/probe_grasp_aim.py RUN_DIR --checkpoint 283121 --weights 100008
+    python scripts/probe_grasp_aim.py RUN_DIR --checkpoint 283121 --weights 50013 100008 --csv aim.csv
     python scripts/probe_grasp_aim.py MAPLE_RUN --weights 100012 --states-of RUN_DIR --checkpoint 283121
 
 docs/learning/stack.md ("Why `hytl` aims worse than `maple`") has the numbers of the Stack runs.
@@ -31,6 +31,7 @@ docs/learning/stack.md ("Why `hytl` aims worse than `maple`") has the numbers of
 
 from __future__ import annotations
 
+import csv
 import sys
 from pathlib import Path
 from typing import Any
@@ -189,39 +190,74 @@ def probe_run(
     return result
 
 
+def write_csv(path: Path, results: list[dict[str, Any]]) -> None:
+    """One row per probe result: the checkpoints, the aim, the inputs' moves (cm) and the Q gap."""
+    moved = sorted({name for result in results for name in result["moved"]})
+    header = ["preset", "weights", "states_checkpoint", "states", "inside_share"]
+    header += [f"median_error_{axis}_cm" for axis in "xyz"] + [f"moved_by_{name}_cm" for name in moved]
+    header += ["waypoint_r2_x", "waypoint_r2_y", "q_gap", "q_gap_positive"]
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        for result in results:
+            r2 = result.get("waypoint_r2", [float("nan")] * 2)
+            writer.writerow(
+                [result["preset"], result["weights"], result["checkpoint"], result["states"]]
+                + [f"{result['inside_share']:.4f}"]
+                + [f"{100 * value:.2f}" for value in result["median_error"]]
+                + [f"{100 * result['moved'][name]:.2f}" if name in result["moved"] else "" for name in moved]
+                + [f"{value:.3f}" for value in r2]
+                + [f"{result['q_gap']:.3f}", f"{result['q_gap_positive']:.4f}"]
+            )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = ScriptParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a hytl-train run folder")
     parser.add_argument("--checkpoint", help="checkpoint (name or step count) whose stored states are probed")
-    parser.add_argument("--weights", help="checkpoint whose networks are probed (default: --checkpoint's)")
+    parser.add_argument(
+        "--weights",
+        nargs="+",
+        help="checkpoints whose networks are probed, one after the other (default: --checkpoint's)",
+    )
     parser.add_argument("--rows", type=positive_int, default=20_000, help="newest stored states (20000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the row permutation (0)")
     parser.add_argument(
         "--states-of", type=Path, help="take the stored states from this run folder of the same task instead"
     )
+    parser.add_argument("--csv", type=Path, help="also write one row per probed checkpoint to this CSV file")
     parser.add_verbose()
     args = parser.parse_args(argv)
     quiet_robosuite(verbose=args.verbose)
     th.set_num_threads(1)
-    try:
-        result = probe_run(args.run_dir, args.checkpoint, args.weights, args.rows, args.seed, args.states_of)
-    except RunError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    x, y, z = 100 * result["median_error"]
-    print(
-        f"{args.run_dir} ({result['preset']}), weights {result['weights']} on the {result['states']} "
-        f"newest states of {args.states_of or args.run_dir} {result['checkpoint']}:\n"
-        f"  grasp aim error, median x {x:.1f} y {y:.1f} z {z:.1f} cm; inside the grasp box: "
-        f"{result['inside_share']:.2f}"
-    )
-    for name, moved in result["moved"].items():
-        print(f"  aim moved by another state's {name:<9} {100 * moved:5.1f} cm")
-    if "waypoint_r2" in result:
-        print("  R² of the object's x, y from the waypoint: {:.2f}, {:.2f}".format(*result["waypoint_r2"]))
-    print(
-        f"  Q(grasp, aim) − Q(atomic, mean): {result['q_gap']:+.2f} ({result['q_gap_positive']:.0%} of the states > 0)"
-    )
+    results = []
+    for weights in args.weights or [None]:
+        try:
+            result = probe_run(args.run_dir, args.checkpoint, weights, args.rows, args.seed, args.states_of)
+        except RunError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        results.append(result)
+        x, y, z = 100 * result["median_error"]
+        print(
+            f"{args.run_dir} ({result['preset']}), weights {result['weights']} on the {result['states']} "
+            f"newest states of {args.states_of or args.run_dir} {result['checkpoint']}:\n"
+            f"  grasp aim error, median x {x:.1f} y {y:.1f} z {z:.1f} cm; inside the grasp box: "
+            f"{result['inside_share']:.2f}"
+        )
+        for name, moved in result["moved"].items():
+            print(f"  aim moved by another state's {name:<9} {100 * moved:5.1f} cm")
+        if "waypoint_r2" in result:
+            print(
+                "  R² of the object's x, y from the waypoint: {:.2f}, {:.2f}".format(*result["waypoint_r2"])
+            )
+        print(
+            f"  Q(grasp, aim) − Q(atomic, mean): {result['q_gap']:+.2f} "
+            f"({result['q_gap_positive']:.0%} of the states > 0)"
+        )
+    if args.csv is not None:
+        write_csv(args.csv, results)
+        print(f"wrote {args.csv}")
     return 0
 
 

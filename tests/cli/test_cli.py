@@ -358,9 +358,15 @@ def test_probe_grasp_aim_tells_the_inputs_that_move_the_aim(runs, tmp_path, caps
     assert probe.main([str(copy), "--checkpoint", early]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "replay_buffer.npz" in err and err.count("\n") == 1
-    assert probe.main([str(copy), "--rows", "30"]) == 0
+    table = tmp_path / "aim.csv"
+    series = ["--weights", early, newest["weights"], "--csv", str(table)]
+    assert probe.main([str(hytl), "--rows", "10", *series]) == 0
     out = capsys.readouterr().out
-    assert "inside the grasp box" in out and "from the waypoint" in out and "Q(grasp, aim)" in out
+    assert out.count("inside the grasp box") == 2 and "from the waypoint" in out and "Q(grasp, aim)" in out
+    with table.open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert [row["weights"] for row in rows] == [f"step_{int(early):09d}", newest["weights"]]
+    assert {"inside_share", "moved_by_waypoint_cm", "moved_by_objects_cm", "q_gap"} <= set(rows[0])
 
 
 def test_console_scripts_are_installed(capsys: pytest.CaptureFixture[str]) -> None:
