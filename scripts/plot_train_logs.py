@@ -13,6 +13,8 @@ Stack screens of ``docs/learning/stack.md``::
 
 ``--table-every N`` also writes a Markdown table beside the figure (``FIGURE.md``): per run and
 window of ``N`` low-level steps, each key's mean over the values logged in that window.
+``--max-steps N`` keeps the values logged up to ``N`` low-level steps (runs of different
+lengths compared over the shorter one's budget).
 """
 
 from __future__ import annotations
@@ -80,6 +82,17 @@ def _read_plain(run_dir: Path, keys: tuple[str, ...]) -> dict[str, tuple[list[fl
     return curves
 
 
+def up_to(
+    curves: dict[str, tuple[list[float], list[float]]], max_steps: float
+) -> dict[str, tuple[list[float], list[float]]]:
+    """The curves' points logged at or before ``max_steps`` low-level steps."""
+    kept = {}
+    for key, (steps, values) in curves.items():
+        pairs = [(step, value) for step, value in zip(steps, values, strict=True) if step <= max_steps]
+        kept[key] = ([step for step, _ in pairs], [value for _, value in pairs])
+    return kept
+
+
 def window_means(
     curves: dict[str, tuple[list[float], list[float]]], window: int
 ) -> dict[int, dict[str, float]]:
@@ -114,12 +127,17 @@ def main(argv: list[str] | None = None) -> int:
         metavar="N",
         help="also write FIGURE.md: window means every N steps",
     )
+    parser.add_argument(
+        "--max-steps", type=positive_int, metavar="N", help="only the values logged up to N low-level steps"
+    )
     args = parser.parse_args(argv)
     labels = args.labels or [run.name for run in args.runs]
     if len(labels) != len(args.runs):
         parser.error(f"{len(labels)} labels for {len(args.runs)} runs")
     try:
         logs = [read_log(run, tuple(args.keys)) for run in args.runs]
+        if args.max_steps:
+            logs = [up_to(curves, args.max_steps) for curves in logs]
     except (OSError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

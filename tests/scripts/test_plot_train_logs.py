@@ -89,3 +89,12 @@ def test_eval_keys_are_read_once_when_the_training_log_has_them_too(plot_train_l
     (run / "evaluations.csv").write_text("low_level_steps,success_rate\n1000,0.0\n2000,0.25\n")
     curves = plot_train_logs.read_log(run, ("eval/success_rate",))
     assert curves["eval/success_rate"] == ([1000.0, 2000.0], [0.0, 0.25])
+
+
+def test_max_steps_keeps_the_values_logged_up_to_the_budget(plot_train_logs, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    _session(run, 0, [(1000, 1.0), (4000, 3.0), (6000, 5.0)])
+    out = tmp_path / "figure.png"
+    args = [str(run), "--keys", "train/entropy_discrete", "--out", str(out), "--table-every", "5000"]
+    assert plot_train_logs.main([*args, "--max-steps", "4000"]) == 0
+    assert out.with_suffix(".md").read_text().splitlines()[2:] == ["| run | 0k–5k | 2 |"]
