@@ -54,15 +54,24 @@ FIRST_OBJECT_POS = slice(OBJECT_STATE.start, OBJECT_STATE.start + 3)
 GRASP_BOX = PrimitiveConfig().affordance_thresholds["grasp"]
 
 
-def grasp_targets(policy: Any, observations: dict[str, th.Tensor]) -> np.ndarray:
-    """``(N, 3)`` world-frame targets of the deterministic grasp in each state."""
-    grasp = PRIMITIVE_NAMES.index("grasp")
+def _heads(policy: Any, observations: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor]:
+    """The features of each state and the mean ``(N, K, P)`` of every primitive's parameters."""
     with th.no_grad():
         features = policy.extract_features(observations, policy.features_extractor)
-        _, mean, _ = policy.actor.heads(features)
-    parameters = th.tanh(mean[:, grasp]).cpu().numpy().astype(np.float64)  # the squashed mean
+        return features, policy.actor.heads(features)[1]
+
+
+def _targets(mean: th.Tensor) -> np.ndarray:
+    """``(N, 3)`` world-frame targets of the deterministic grasp (its squashed mean)."""
+    grasp = PRIMITIVE_NAMES.index("grasp")
+    parameters = th.tanh(mean[:, grasp]).cpu().numpy().astype(np.float64)
     config = PrimitiveConfig()
     return np.stack([decode(grasp, row, config).target for row in parameters])
+
+
+def grasp_targets(policy: Any, observations: dict[str, th.Tensor]) -> np.ndarray:
+    """``(N, 3)`` world-frame targets of the deterministic grasp in each state."""
+    return _targets(_heads(policy, observations)[1])
 
 
 def _swapped(observations: dict[str, th.Tensor], key: str, columns: slice | None, order: th.Tensor):
@@ -77,7 +86,8 @@ def _swapped(observations: dict[str, th.Tensor], key: str, columns: slice | None
 
 def probe_aim(policy: Any, observations: dict[str, th.Tensor], seed: int = 0) -> dict[str, Any]:
     """The probe's numbers (see the module docstring) for a policy on a batch of observations."""
-    targets = grasp_targets(policy, observations)
+    features, mean = _heads(policy, observations)
+    targets = _targets(mean)
     first_object = observations["state"][:, FIRST_OBJECT_POS].cpu().numpy().astype(np.float64)
     error = np.abs(targets - first_object)
     result: dict[str, Any] = {
@@ -106,8 +116,6 @@ def probe_aim(policy: Any, observations: dict[str, th.Tensor], seed: int = 0) ->
         fitted = design @ np.linalg.lstsq(design, xy, rcond=None)[0]
         result["waypoint_r2"] = 1.0 - ((xy - fitted) ** 2).sum(0) / ((xy - xy.mean(0)) ** 2).sum(0)
     with th.no_grad():
-        features = policy.extract_features(observations, policy.features_extractor)
-        _, mean, _ = policy.actor.heads(features)
         minimum_q = []
         for name in ("grasp", "atomic"):
             primitive = PRIMITIVE_NAMES.index(name)
