@@ -131,6 +131,10 @@ class HybridSAC(HybridRollouts):
     :param waypoint_bonus_once: ``"released"`` only: pay the term's 1 once per waypoint, on
         arrival; ``False`` (released code): on every call within ``way_dist``
     :param planner_baseline_window: finished episodes averaged for the REINFORCE baseline
+    :param waypoint_in_parameters: the parameter policy ``π_p`` reads the waypoint, as ``π_k`` and
+        ``Q`` do (the paper); ``False`` keeps it out of ``π_p`` only, which then aims from the
+        state and the formula (``docs/learning/stack.md``: the waypoint moved the grasp's aim
+        while saying nothing about where the cube is). Needs ``use_waypoints``
 
     Learner variants (MAPLE's the defaults; what each changes: :mod:`~hytl_sb3.hybrid_sac.update`):
 
@@ -194,6 +198,7 @@ class HybridSAC(HybridRollouts):
         waypoint_shaping_weight: float = 0.0,
         waypoint_bonus_once: bool = False,
         planner_baseline_window: int = 100,
+        waypoint_in_parameters: bool = True,
         low_level_steps_per_gradient_step: float | None = None,
         ent_coef_learning_rate: float | None = None,
         parameter_loss_weighting: ParameterLossWeighting = "policy",
@@ -262,6 +267,7 @@ class HybridSAC(HybridRollouts):
         self.waypoint_guidance, self.waypoint_shaping_weight = waypoint_guidance, waypoint_shaping_weight
         self.waypoint_bonus_once = waypoint_bonus_once
         self.planner_baseline_window = planner_baseline_window
+        self.waypoint_in_parameters = waypoint_in_parameters
         self.parameter_loss_weighting = parameter_loss_weighting
         self.target_expectation = target_expectation
         self.discrete_entropy_backup = discrete_entropy_backup
@@ -288,6 +294,8 @@ class HybridSAC(HybridRollouts):
         policy_kwargs = {"num_primitives": self.num_primitives, **self.policy_kwargs}
         if self.critic_layer_norm:
             policy_kwargs.setdefault("critic_layer_norm", True)
+        if not self.waypoint_in_parameters:
+            policy_kwargs.setdefault("waypoint_in_parameters", False)
         if self.allowed_primitives is not None:
             policy_kwargs.setdefault("allowed_primitives", self.allowed_primitives)
         if self.use_waypoints:

@@ -29,6 +29,11 @@ def check_options(model: HybridSAC) -> None:
     if not (isinstance(ent_coef, str) and ent_coef.startswith("auto")):
         raise ValueError("HybridSAC learns both temperatures: ent_coef must be 'auto' or 'auto_<init>'")
     check_guidance(model.waypoint_guidance, model.waypoint_shaping_weight)
+    if not model.waypoint_in_parameters and not model.use_waypoints:
+        raise ValueError(
+            "waypoint_in_parameters=False keeps the waypoint out of the parameter policy: it needs "
+            "use_waypoints=True (a preset that plans waypoints: hytl, maple-way)"
+        )
     if not 0.0 <= prior_batch_fraction < 1.0:
         raise ValueError(f"prior_batch_fraction must be in [0, 1), got {prior_batch_fraction}")
     if not (np.isfinite(bc_weight) and bc_weight >= 0.0):

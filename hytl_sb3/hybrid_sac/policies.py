@@ -48,7 +48,9 @@ class HybridActor(nn.Module):
     """Primitive choosing (``π_k``, categorical head) and parameter determining (``π_p``, squashed-Gaussian head).
 
     Both heads sit on one MLP trunk over the features (see the module docstring); the parameter
-    head has one output block (mean, log-std) per primitive.
+    head has one output block (mean, log-std) per primitive. With ``parameter_features`` the
+    parameter head gets a trunk of its own that reads only those feature columns (the policy
+    uses it to keep the waypoint out of ``π_p``: ``waypoint_in_parameters=False``).
 
     :param features_dim: width of the features
     :param num_primitives: ``K``
@@ -56,6 +58,8 @@ class HybridActor(nn.Module):
     :param net_arch: hidden layers of the trunk
     :param activation_fn: activation function
     :param allowed_primitives: indices the policy may choose (the others get probability 0)
+    :param parameter_features: feature columns the parameter head reads, through a trunk of its
+        own; ``None``: all of them, through the trunk it shares with ``π_k``
     """
 
     def __init__(
@@ -66,6 +70,7 @@ class HybridActor(nn.Module):
         net_arch: Sequence[int],
         activation_fn: type[nn.Module] = nn.ReLU,
         allowed_primitives: Sequence[int] | None = None,
+        parameter_features: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
         self.num_primitives = num_primitives
@@ -73,7 +78,18 @@ class HybridActor(nn.Module):
         self.trunk = nn.Sequential(*create_mlp(features_dim, -1, list(net_arch), activation_fn))
         latent_dim = net_arch[-1] if len(net_arch) > 0 else features_dim
         self.primitive_head = nn.Linear(latent_dim, num_primitives)
-        self.parameter_head = nn.Linear(latent_dim, 2 * num_primitives * parameter_dim)
+        self.parameter_trunk: nn.Sequential | None = None
+        parameter_latent_dim = latent_dim
+        if parameter_features is not None:
+            columns = th.as_tensor(list(parameter_features), dtype=th.long)
+            if len(columns) == 0 or columns.min() < 0 or columns.max() >= features_dim:
+                raise ValueError(
+                    f"parameter_features must be column indices in [0, {features_dim}), got {list(parameter_features)}"
+                )
+            self.register_buffer("parameter_columns", columns)
+            self.parameter_trunk = nn.Sequential(*create_mlp(len(columns), -1, list(net_arch), activation_fn))
+            parameter_latent_dim = net_arch[-1] if len(net_arch) > 0 else len(columns)
+        self.parameter_head = nn.Linear(parameter_latent_dim, 2 * num_primitives * parameter_dim)
         mask = th.zeros(num_primitives, dtype=th.bool)
         mask[list(range(num_primitives)) if allowed_primitives is None else list(allowed_primitives)] = True
         self.register_buffer("allowed_mask", mask)
@@ -94,6 +110,8 @@ class HybridActor(nn.Module):
         latent = self.trunk(features)
         logits = self._masked_logits(latent)
         log_pi_k = th.log_softmax(logits, dim=-1).masked_fill(~self.allowed_mask, 0.0)
+        if self.parameter_trunk is not None:
+            latent = self.parameter_trunk(features[:, self.parameter_columns])
         out = self.parameter_head(latent).view(-1, self.num_primitives, 2, self.parameter_dim)
         return log_pi_k, out[:, :, 0], th.clamp(out[:, :, 1], LOG_STD_MIN, LOG_STD_MAX)
 
@@ -234,6 +252,9 @@ class HybridSACPolicy(BasePolicy):
         ``hidden_dim``, ``initial_std``); used when the space has a :data:`WAYPOINT_KEY` key
     :param planner_learning_rate: learning rate of the planner's optimizer
     :param critic_layer_norm: LayerNorm in the Q-networks' hidden layers (:class:`HybridCritic`)
+    :param waypoint_in_parameters: the parameter head ``π_p`` reads the waypoint features (as
+        ``π_k`` and ``Q`` do); ``False``: it gets a trunk of its own over the other features
+        (``HybridActor(parameter_features=...)``). Without waypoints in the space it changes nothing.
     """
 
     action_space: spaces.Box
@@ -256,6 +277,7 @@ class HybridSACPolicy(BasePolicy):
         planner_kwargs: dict[str, Any] | None = None,
         planner_learning_rate: float = 3e-4,
         critic_layer_norm: bool = False,
+        waypoint_in_parameters: bool = True,
     ) -> None:
         super().__init__(
             observation_space,
@@ -278,11 +300,16 @@ class HybridSACPolicy(BasePolicy):
         self.planner_kwargs = dict(planner_kwargs or {})
         self.planner_learning_rate = planner_learning_rate
         self.critic_layer_norm = critic_layer_norm
+        self.waypoint_in_parameters = waypoint_in_parameters
         self._build(lr_schedule)
 
     def _build(self, lr_schedule: Schedule) -> None:
         self.features_extractor = self.make_features_extractor()
         features_dim = self.features_extractor.features_dim
+        parameter_features = None
+        waypoint_columns = getattr(self.features_extractor, "waypoint_columns", None)
+        if not self.waypoint_in_parameters and waypoint_columns is not None and waypoint_columns().any():
+            parameter_features = (~waypoint_columns()).nonzero().flatten().tolist()
         self.actor = HybridActor(
             features_dim,
             self.num_primitives,
@@ -290,6 +317,7 @@ class HybridSACPolicy(BasePolicy):
             self.net_arch,
             self.activation_fn,
             self.allowed_primitives,
+            parameter_features,
         )
         self.critic = HybridCritic(
             features_dim,
@@ -361,6 +389,7 @@ class HybridSACPolicy(BasePolicy):
                 planner_kwargs=self.planner_kwargs,
                 planner_learning_rate=self.planner_learning_rate,
                 critic_layer_norm=self.critic_layer_norm,
+                waypoint_in_parameters=self.waypoint_in_parameters,
                 lr_schedule=self._dummy_schedule,
                 optimizer_class=self.optimizer_class,
                 optimizer_kwargs=self.optimizer_kwargs,

@@ -168,6 +168,18 @@ class HybridFeaturesExtractor(BaseFeaturesExtractor):
             return encode_unique_rows(encoder, tokens)
         return encoder(tokens)
 
+    def waypoint_columns(self) -> th.Tensor:
+        """``(features_dim,)`` mask of the feature columns that come from the waypoint plan.
+
+        True at the waypoint, its offset from the end effector and the share of the plan reached
+        (where present): the columns a network must not read to ignore the plan.
+        """
+        mask = th.zeros(self.features_dim, dtype=th.bool)
+        width = 2 * WAYPOINT_DIM * int(self.has_waypoint) + int(self.has_progress)
+        if width:
+            mask[self.features_dim - width :] = True
+        return mask
+
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         state = observations["state"].flatten(start_dim=1).float()
         parts = [state]

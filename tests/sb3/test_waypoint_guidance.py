@@ -197,3 +197,65 @@ def test_make_model_keeps_the_guidance_of_a_profiled_preset(make_env) -> None:
     model = make_model(preset, make_env())  # make_model's own default profile changes nothing
     assert model.waypoint_guidance == "potential" and model.waypoint_shaping_weight == 10.0
     assert model._waypoint_rollout is not None and model._waypoint_rollout.mode == "potential"
+
+
+def _waypoint_sensitivity(model: HybridSAC) -> tuple[float, float, float]:
+    """How much the parameter means, the primitive logits and Q move when only the waypoint changes."""
+    import torch as th
+
+    samples = model.replay_buffer.sample(8)
+    observations = samples.observations
+    moved = {**observations, "waypoint": observations["waypoint"] + 0.5}
+    policy = model.policy
+    with th.no_grad():
+        outputs = []
+        for batch in (observations, moved):
+            features = policy.extract_features(batch, policy.features_extractor)
+            log_pi_k, mean, _ = policy.actor.heads(features)
+            q = policy.critic(features, policy.critic_actions(samples.actions))[0]
+            outputs.append((log_pi_k, mean, q))
+    (log_pi_k, mean, q), (moved_log_pi_k, moved_mean, moved_q) = outputs
+    return (
+        float((moved_mean - mean).abs().max()),
+        float((moved_log_pi_k - log_pi_k).abs().max()),
+        float((moved_q - q).abs().max()),
+    )
+
+
+@pytest.mark.parametrize("in_parameters", [True, False])
+def test_waypoint_in_parameters_decides_whether_the_parameter_policy_reads_the_waypoint(
+    make_env, in_parameters: bool
+) -> None:
+    model = make_model(
+        "hytl", make_env(), n_waypoints=3, learning_starts=30, batch_size=16, net_arch=(16,),
+        transformer_kwargs=TINY_TRANSFORMER, low_level_steps_per_gradient_step=None, seed=0,
+        waypoint_in_parameters=in_parameters,
+    )  # fmt: skip
+    model.learn(50)  # a few gradient steps: both trunks trained
+    parameter_shift, primitive_shift, q_shift = _waypoint_sensitivity(model)
+    assert primitive_shift > 1e-6 and q_shift > 1e-6  # π_k and Q read the waypoint either way
+    if in_parameters:
+        assert model.actor.parameter_trunk is None and parameter_shift > 1e-6
+    else:
+        assert model.actor.parameter_trunk is not None and parameter_shift == 0.0
+        assert model.policy._get_constructor_parameters()["waypoint_in_parameters"] is False
+
+
+def test_a_saved_model_keeps_the_parameter_policy_without_waypoint(make_env, tmp_path) -> None:
+    model = make_model(
+        "hytl", make_env(), n_waypoints=3, learning_starts=30, batch_size=16, net_arch=(16,),
+        transformer_kwargs=TINY_TRANSFORMER, seed=0, waypoint_in_parameters=False,
+    )  # fmt: skip
+    model.learn(40)
+    model.save(tmp_path / "model")
+    loaded = HybridSAC.load(tmp_path / "model", env=make_env())
+    assert loaded.waypoint_in_parameters is False and loaded.actor.parameter_trunk is not None
+    observation, _ = make_env().reset(seed=1)
+    np.testing.assert_allclose(
+        loaded.predict(observation, deterministic=True)[0], model.predict(observation, deterministic=True)[0]
+    )
+
+
+def test_waypoint_in_parameters_needs_waypoints(make_env) -> None:
+    with pytest.raises(ValueError, match="needs use_waypoints=True"):
+        make_model("maple", make_env(), waypoint_in_parameters=False)
