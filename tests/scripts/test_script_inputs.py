@@ -96,6 +96,7 @@ SWEEP_FILES = {
     "scripts/lift_comparison.toml": (PAPER_METHODS, (0, 1, 2), {"HyTL-Lift-v0": 100_000}, "cpu"),
     "scripts/stack.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_450k.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
+    "scripts/stack_450k_waypoint_parameters.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_bonus_once.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos_critics4.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
@@ -126,6 +127,20 @@ def test_sweep_files_expand_to_their_grids(name: str) -> None:
     assert sorted({trial.seed for trial in trials}) == list(seeds)
     assert {trial.task: trial.options["steps"] for trial in trials} == steps
     assert {trial.options.get("profile") for trial in trials} == {profile}
+
+
+def test_the_waypoint_screen_differs_from_the_confirmation_by_its_option_only() -> None:
+    from hytl_sb3.sweep.grid import expand, load_sweep_config
+
+    def hytl_options(name: str) -> dict[int, dict]:
+        trials = expand(load_sweep_config(ROOT / name))
+        return {trial.seed: trial.options for trial in trials if trial.method == "hytl"}
+
+    confirmation = hytl_options("scripts/stack_450k.toml")
+    screen = hytl_options("scripts/stack_450k_waypoint_parameters.toml")
+    assert screen == {
+        seed: {**options, "waypoint_in_parameters": False} for seed, options in confirmation.items()
+    }
 
 
 def test_the_stack_screens_differ_from_the_stack_sweep_by_their_options_only() -> None:
