@@ -307,8 +307,14 @@ class HybridSACPolicy(BasePolicy):
         self.features_extractor = self.make_features_extractor()
         features_dim = self.features_extractor.features_dim
         parameter_features = None
-        waypoint_columns = getattr(self.features_extractor, "waypoint_columns", None)
-        if not self.waypoint_in_parameters and waypoint_columns is not None and waypoint_columns().any():
+        if not self.waypoint_in_parameters and WAYPOINT_KEY in self.observation_space.spaces:
+            waypoint_columns = getattr(self.features_extractor, "waypoint_columns", None)
+            if waypoint_columns is None:
+                raise ValueError(
+                    f"waypoint_in_parameters=False needs a features extractor that says which of its "
+                    f"columns are the waypoint's (HybridFeaturesExtractor.waypoint_columns); "
+                    f"{type(self.features_extractor).__name__} has no waypoint_columns()"
+                )
             parameter_features = (~waypoint_columns()).nonzero().flatten().tolist()
         self.actor = HybridActor(
             features_dim,

@@ -116,12 +116,12 @@ def test_a_terminal_state_has_zero_potential() -> None:
     assert float(reward[0]) == pytest.approx(-WEIGHT * _potential(0.0, 0))
 
 
-def make_guided_model(make_env, guidance: str, weight: float, learning_starts: int) -> HybridSAC:
+def make_guided_model(make_env, guidance: str, weight: float, learning_starts: int, **overrides) -> HybridSAC:
     """A small ``hytl`` model with three waypoints and the given guidance."""
     return make_model(
         "hytl", make_env(), waypoint_guidance=guidance, waypoint_shaping_weight=weight, n_waypoints=3,
         learning_starts=learning_starts, batch_size=16, net_arch=(16,), transformer_kwargs=TINY_TRANSFORMER,
-        low_level_steps_per_gradient_step=None, seed=0,
+        low_level_steps_per_gradient_step=None, seed=0, **overrides,
     )  # fmt: skip
 
 
@@ -256,6 +256,28 @@ def test_a_saved_model_keeps_the_parameter_policy_without_waypoint(make_env, tmp
     )
 
 
+def test_the_parameter_policy_without_waypoint_skips_the_plan_progress_too(make_env) -> None:
+    model = make_guided_model(make_env, "potential", 1.0, learning_starts=20, waypoint_in_parameters=False)
+    extractor = model.policy.features_extractor
+    skipped = set(range(extractor.features_dim)) - set(model.actor.parameter_columns.tolist())
+    # The waypoint (3), its offset from the end effector (3) and the share of the plan reached.
+    assert skipped == set(range(extractor.features_dim - 7, extractor.features_dim))
+    assert extractor.waypoint_columns().sum() == 7
+
+
 def test_waypoint_in_parameters_needs_waypoints(make_env) -> None:
     with pytest.raises(ValueError, match="needs use_waypoints=True"):
         make_model("maple", make_env(), waypoint_in_parameters=False)
+
+
+def test_waypoint_in_parameters_needs_an_extractor_that_names_the_waypoint_columns(make_env) -> None:
+    from stable_baselines3.common.torch_layers import CombinedExtractor
+
+    from hytl_sb3.hybrid_sac.policies import HybridSACPolicy
+
+    model = make_model("hytl", make_env(), n_waypoints=3, net_arch=(16,), transformer_kwargs=TINY_TRANSFORMER)
+    spaces = (model.policy.observation_space, model.action_space, lambda _: 1e-3)
+    policy = HybridSACPolicy(*spaces, features_extractor_class=CombinedExtractor, net_arch=[16])
+    assert policy.actor.parameter_trunk is None  # reading every column needs no column names
+    with pytest.raises(ValueError, match="CombinedExtractor has no waypoint_columns"):
+        HybridSACPolicy(*spaces, features_extractor_class=CombinedExtractor, waypoint_in_parameters=False)
