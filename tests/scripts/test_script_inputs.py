@@ -94,6 +94,13 @@ PAPER_METHODS = {"sac", "maple", "maple-way", "maple-ltl2action", "traps-tf-ltl"
 #: seeds, the low-level step budget per task and the profile.
 SWEEP_FILES = {
     "scripts/lift_comparison.toml": (PAPER_METHODS, (0, 1, 2), {"HyTL-Lift-v0": 100_000}, "cpu"),
+    "scripts/lift_main_job.toml": ({"hytl"}, (0, 1, 2, 3, 4), {"HyTL-Lift-v0": 100_000}, "cpu"),
+    "scripts/lift_main_job_waypoint_parameters.toml": (
+        {"hytl"},
+        (0, 1, 2, 3, 4),
+        {"HyTL-Lift-v0": 100_000},
+        "cpu",
+    ),
     "scripts/stack.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_450k.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_450k_waypoint_parameters.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
@@ -129,18 +136,35 @@ def test_sweep_files_expand_to_their_grids(name: str) -> None:
     assert {trial.options.get("profile") for trial in trials} == {profile}
 
 
-def test_the_waypoint_screen_differs_from_the_confirmation_by_its_option_only() -> None:
+@pytest.mark.parametrize(
+    ("baseline", "variant"),
+    [
+        ("scripts/stack_450k.toml", "scripts/stack_450k_waypoint_parameters.toml"),
+        ("scripts/lift_main_job.toml", "scripts/lift_main_job_waypoint_parameters.toml"),
+    ],
+)
+def test_the_waypoint_runs_differ_from_their_baseline_by_their_option_only(baseline: str, variant: str) -> None:
     from hytl_sb3.sweep.grid import expand, load_sweep_config
 
     def hytl_options(name: str) -> dict[int, dict]:
         trials = expand(load_sweep_config(ROOT / name))
         return {trial.seed: trial.options for trial in trials if trial.method == "hytl"}
 
-    confirmation = hytl_options("scripts/stack_450k.toml")
-    screen = hytl_options("scripts/stack_450k_waypoint_parameters.toml")
-    assert screen == {
-        seed: {**options, "waypoint_in_parameters": False} for seed, options in confirmation.items()
+    base = hytl_options(baseline)
+    assert "waypoint_in_parameters" not in next(iter(base.values()))
+    assert hytl_options(variant) == {
+        seed: {**options, "waypoint_in_parameters": False} for seed, options in base.items()
     }
+
+
+def test_the_lift_main_job_sweep_is_the_readme_command_over_five_seeds() -> None:
+    """The sweep's trials are the README's main job (``--eval-every 10000 --eval-episodes 20``,
+    the cpu profile, hytl on Lift) at the 100k budget its target is measured at."""
+    from hytl_sb3.sweep.grid import expand, load_sweep_config
+
+    for trial in expand(load_sweep_config(ROOT / "scripts/lift_main_job.toml")):
+        assert trial.options["eval_every"] == 10_000 and trial.options["eval_episodes"] == 20
+        assert "waypoint_guidance" not in trial.options and "entropy_switch_steps" not in trial.options
 
 
 def test_the_stack_screens_differ_from_the_stack_sweep_by_their_options_only() -> None:
