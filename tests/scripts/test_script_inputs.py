@@ -143,7 +143,9 @@ def test_sweep_files_expand_to_their_grids(name: str) -> None:
         ("scripts/lift_main_job.toml", "scripts/lift_main_job_waypoint_parameters.toml"),
     ],
 )
-def test_the_waypoint_runs_differ_from_their_baseline_by_their_option_only(baseline: str, variant: str) -> None:
+def test_the_waypoint_runs_differ_from_their_baseline_by_their_option_only(
+    baseline: str, variant: str
+) -> None:
     from hytl_sb3.sweep.grid import expand, load_sweep_config
 
     def hytl_options(name: str) -> dict[int, dict]:
