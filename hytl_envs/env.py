@@ -138,6 +138,12 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             pitfall: with the shaped ``r_env`` paying at every call, ending on success stops
             that stream, so postponing success pays and a learner can settle on holding the
             object without finishing the task (``docs/performance.md``). Off by default.
+        time_feature: append the share of the episode's low-level budget still left,
+            ``max(0, 1 − steps/horizon)`` (1 at reset, 0 once the budget is spent), as the last
+            value of ``"state"``: with it the time limit is part of the state, and a learner
+            may treat the truncation as the end it is (Pardo et al., 2018, "Time Limits in
+            Reinforcement Learning"; ``HybridSAC(bootstrap_time_limits=False)``). Off by
+            default: the state is the robot's and the objects' only.
         control_freq: low-level control frequency in Hz (MAPLE: 10).
         horizon: episode budget in low-level control steps (MAPLE: 150); using it up
             truncates the episode.
@@ -187,6 +193,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         *,
         reward_phi: float = 1.0,
         terminate_on_success: bool = False,
+        time_feature: bool = False,
         control_freq: float = 10,
         horizon: int = 150,
         robot: str = "Panda",
@@ -206,6 +213,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             ltl,
             reward_phi=reward_phi,
             terminate_on_success=terminate_on_success,
+            time_feature=time_feature,
             control_freq=control_freq,
             horizon=horizon,
             robot=robot,
@@ -232,7 +240,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
                 "render_size[0]": height,
                 "render_size[1]": width,
             },
-            flags={"terminate_on_success": terminate_on_success, "fast": fast},
+            flags={"terminate_on_success": terminate_on_success, "time_feature": time_feature, "fast": fast},
             texts={"robot": robot, "render_camera": render_camera},
             seeds={"seed": seed},
             choices={
@@ -243,6 +251,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.render_mode = render_mode
         self.reward_phi = float(reward_phi)
         self.terminate_on_success = bool(terminate_on_success)
+        self.time_feature = bool(time_feature)
         self.control_freq = control_freq
         self.horizon = int(horizon)
         self.max_len = int(max_len)
@@ -274,7 +283,7 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self._renderer = OffscreenRenderer(self._sim_env) if render_mode == "rgb_array" else None
         self._pending_seed = seed
 
-        state_dim = ROBOT_STATE_DIM + self._object_state().shape[0]
+        state_dim = ROBOT_STATE_DIM + self._object_state().shape[0] + int(self.time_feature)
         self.observation_space = spaces.Dict(
             {
                 "state": spaces.Box(-STATE_BOUND, STATE_BOUND, (state_dim,), np.float32),
@@ -310,6 +319,11 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     def discrete_entropy_factor(self) -> float | None:
         """MAPLE's per-task factor of the discrete target entropy (``None``: the algorithm's default)."""
         return self.task.discrete_entropy_factor
+
+    def time_left(self) -> float:
+        """The share of the episode's low-level budget still left, ``max(0, 1 − steps/horizon)``
+        (the last value of ``"state"`` with ``time_feature=True``)."""
+        return max(0.0, 1.0 - self._episode_steps / self.horizon)
 
     def labels(self) -> set[str]:
         """The set of the task's propositions that hold in the current state."""
@@ -613,6 +627,8 @@ class HyTLEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     def _observation(self) -> dict[str, np.ndarray]:
         state = np.concatenate([self._sim_env.robot_observation(), self._object_state()])
         state = np.clip(state, -STATE_BOUND, STATE_BOUND).astype(np.float32)
+        if self.time_feature:
+            state = np.append(state, np.float32(self.time_left()))
         return {"state": state, "ltl": self.vocabulary.encode(self._progressed, self.max_len)}
 
     def _primitive_index(self, primitive: str | int | np.integer) -> int:

@@ -42,6 +42,7 @@ STORED_SETTINGS = (
     "render_mode",
     "reward_phi",
     "terminate_on_success",
+    "time_feature",
     "control_freq",
     "horizon",
     "max_len",

@@ -27,12 +27,15 @@ class EnvFacts:
     :param vocabulary: the formula's token vocabulary (``None``: the env has no formula)
     :param discrete_entropy_factor: the task's second-phase factor of ``ln K`` in the discrete
         target entropy (MAPLE's, e.g. 0.375 for Peg Insertion); ``None``: the default
+    :param time_feature: whether the state ends with the share of the time budget left (the
+        env's ``time_feature``); ``None``: the env does not say
     """
 
     env_id: str | None
     primitive_names: tuple[str, ...]
     vocabulary: Vocabulary | None
     discrete_entropy_factor: float | None
+    time_feature: bool | None = None
 
     @property
     def num_primitives(self) -> int:
@@ -65,6 +68,7 @@ def env_facts(env: gymnasium.Env | VecEnv) -> EnvFacts:
         primitive_names=tuple(names),
         vocabulary=_read(env, "vocabulary"),
         discrete_entropy_factor=None if factor is None else float(factor),
+        time_feature=_read(env, "time_feature"),
     )
 
 

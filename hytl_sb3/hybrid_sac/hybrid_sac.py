@@ -149,6 +149,12 @@ class HybridSAC(HybridRollouts):
         hold a near-uniform choice against the affordance penalties
     :param critic_layer_norm: a LayerNorm after each hidden layer of the Q-networks (RLPD)
     :param max_grad_norm: clip the norm of the networks' gradient at each step (``None``: off)
+    :param bootstrap_time_limits: bootstrap the critic target through a time limit (SB3 and
+        MAPLE: the truncated episode goes on in ``Q``, whose horizon is then ``1/(1 − γ)``
+        calls, not the episode's). ``False`` ends the target at the time limit as at a
+        termination (SB3's ``handle_timeout_termination=False``), so that ``Q`` is the return
+        of the episode's own budget; the time left must then be in the state (the HyTL envs'
+        ``time_feature=True``, checked where the env says), or ``Q`` cannot tell how much is left
 
     Prior data (``hytl-train --demos N``, :mod:`hytl_sb3.runs.demos`; in no preset or profile):
 
@@ -206,6 +212,7 @@ class HybridSAC(HybridRollouts):
         discrete_entropy_backup: bool = True,
         critic_layer_norm: bool = False,
         max_grad_norm: float | None = None,
+        bootstrap_time_limits: bool = True,
         learning_rate_after_switch: float | None = None,
         n_steps: int = 1,
         prior_batch_fraction: float = 0.0,
@@ -273,6 +280,7 @@ class HybridSAC(HybridRollouts):
         self.discrete_entropy_backup = discrete_entropy_backup
         self.critic_layer_norm = critic_layer_norm
         self.max_grad_norm = max_grad_norm
+        self.bootstrap_time_limits = bootstrap_time_limits
         self.prior_batch_fraction, self.bc_weight = prior_batch_fraction, bc_weight
         check_options(self)
         if _init_setup_model:

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Literal, get_args
 
 import numpy as np
 
+from hytl_sb3.hybrid_sac.env_facts import env_facts
 from hytl_sb3.hybrid_sac.waypoint_rollout import check_guidance
 
 if TYPE_CHECKING:
@@ -34,6 +35,14 @@ def check_options(model: HybridSAC) -> None:
             "waypoint_in_parameters=False keeps the waypoint out of the parameter policy: it needs "
             "use_waypoints=True (a preset that plans waypoints: hytl, maple-way)"
         )
+    if not model.bootstrap_time_limits and model.env is not None:
+        time_feature = env_facts(model.env).time_feature
+        if time_feature is False:
+            raise ValueError(
+                "bootstrap_time_limits=False ends the critic's target at the time limit: the env must "
+                "put the time left in its state (make it with time_feature=True: hytl-train "
+                "--env-kwarg time_feature=true)"
+            )
     if not 0.0 <= prior_batch_fraction < 1.0:
         raise ValueError(f"prior_batch_fraction must be in [0, 1), got {prior_batch_fraction}")
     if not (np.isfinite(bc_weight) and bc_weight >= 0.0):

@@ -44,6 +44,7 @@ class HybridRollouts(SAC):
     waypoint_shaping_weight: float
     waypoint_bonus_once: bool
     planner_baseline_window: int
+    bootstrap_time_limits: bool
     _waypoint_rollout: WaypointRollout | None
 
     def policy_observation_space(self) -> spaces.Dict:
@@ -69,6 +70,13 @@ class HybridRollouts(SAC):
             }
         elif self.replay_buffer_class is None:
             self.replay_buffer_class = DictReplayBuffer
+        if not self.bootstrap_time_limits:
+            if self.replay_buffer_kwargs.get("handle_timeout_termination", False):
+                raise ValueError(
+                    "bootstrap_time_limits=False and replay_buffer_kwargs={'handle_timeout_termination': "
+                    "True} contradict each other: pass one of them"
+                )
+            self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "handle_timeout_termination": False}
         if self.replay_buffer is None:
             self.replay_buffer = self.replay_buffer_class(
                 self.buffer_size,

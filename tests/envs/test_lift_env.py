@@ -119,6 +119,32 @@ def test_terminate_on_success_ends_the_episode_once_true():
         env.close()
 
 
+def test_time_feature_is_the_share_of_the_budget_left_at_the_end_of_the_state():
+    timed = gymnasium.make("HyTL-Lift-v0", time_feature=True, seed=0)
+    plain = gymnasium.make("HyTL-Lift-v0", seed=0)
+    try:
+        assert timed.observation_space["state"].shape[0] == plain.observation_space["state"].shape[0] + 1
+        obs, _ = timed.reset(seed=3)
+        plain_obs, _ = plain.reset(seed=3)
+        assert obs["state"][-1] == 1.0 and timed.observation_space.contains(obs)
+        np.testing.assert_array_equal(obs["state"][:-1], plain_obs["state"])
+        truncated, used = False, 0
+        while not truncated:
+            obs, _, _, truncated, info = timed.step(
+                timed.unwrapped.encode_action("reach", target=[0.0, 0.0, 1.1])
+            )
+            plain_obs, *_ = plain.step(plain.unwrapped.encode_action("reach", target=[0.0, 0.0, 1.1]))
+            used += int(info["low_level_steps"])
+            assert obs["state"][-1] == pytest.approx(max(0.0, 1.0 - used / 150), abs=1e-6)
+            np.testing.assert_array_equal(obs["state"][:-1], plain_obs["state"])
+        assert obs["state"][-1] == 0.0 and timed.observation_space.contains(obs)
+        obs, _ = timed.reset(seed=4)
+        assert obs["state"][-1] == 1.0
+    finally:
+        timed.close()
+        plain.close()
+
+
 def test_a_violated_formula_terminates_with_the_penalty():
     env = gymnasium.make("HyTL-Lift-v0", ltl="!cube_grasped U cube_lifted", seed=0).unwrapped
     try:

@@ -100,6 +100,7 @@ WRONG_TYPES = {
     "ltl": (5, "ltl must be infix text, a Formula or None, got 5"),
     "reward_phi": ("abc", "reward_phi must be a finite real number, got 'abc'"),
     "terminate_on_success": ("maybe", "terminate_on_success must be True or False, got 'maybe'"),
+    "time_feature": ("yes", "time_feature must be True or False, got 'yes'"),
     "control_freq": ("10", "control_freq must be a finite real number, got '10'"),
     "horizon": ("150", "horizon must be a positive integer, got '150'"),
     "robot": (7, "robot must be text (a str), got 7"),

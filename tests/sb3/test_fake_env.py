@@ -62,6 +62,7 @@ def test_env_facts_reads_plain_wrapped_and_vectorised_envs(fake_env_class, make_
         primitive_names=("atomic", "reach", "grasp", "push", "release"),
         vocabulary=Vocabulary(("a", "b")),
         discrete_entropy_factor=None,
+        time_feature=False,
     )
     for env in (fake_env_class(), make_env(), DummyVecEnv([make_env, make_env])):
         assert env_facts(env) == expected

@@ -15,6 +15,7 @@ from small_models import small_model_settings
 from stable_baselines3.common.logger import configure
 from torch import nn
 
+from hytl_envs.wrappers import FlattenHybridAction
 from hytl_sb3 import HybridSAC
 from hytl_sb3.hybrid_sac.losses import cloning_loss
 from hytl_sb3.hybrid_sac.update import exact_next_value
@@ -327,3 +328,43 @@ def test_cloning_moves_the_policy_to_the_prior_actions(make_env) -> None:
     assert with_cloning[1] < 0.5 * without[1]  # the parameters are closer to the stored ones
     logged = cloned.logger.name_to_value
     assert logged["train/bc_loss"] > 0 and 0 < logged["train/bc_cloned"] <= 1
+
+
+class _TruncatedEpisodes(gymnasium.Wrapper):
+    """The fake env's one-call episodes ended by a time limit instead of a termination."""
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        return observation, reward, False, terminated or truncated, info
+
+
+@pytest.fixture
+def timed_fake_env(fake_env_class) -> Callable[[], gymnasium.Env]:
+    """Fake envs that declare the time in their state and whose episodes end at a time limit."""
+    return lambda: _TruncatedEpisodes(FlattenHybridAction(fake_env_class(time_feature=True)))
+
+
+@pytest.mark.parametrize("bootstrap", [True, False])
+def test_bootstrap_time_limits_decides_whether_the_target_goes_on_past_a_time_limit(
+    timed_fake_env, bootstrap: bool
+) -> None:
+    model = warmed_up(timed_fake_env, bootstrap_time_limits=bootstrap)
+    assert model.replay_buffer.handle_timeout_termination is bootstrap
+    batch = model.replay_buffer.sample(SMALL["batch_size"])
+    # Every stored episode ended at its time limit: SB3 bootstraps there (done 0) unless told not to.
+    assert th.all(batch.dones == (0.0 if bootstrap else 1.0))
+    # The target then has no bootstrapped term: y is the reward (γ V(s') weighs (1 − done)).
+    model.train(gradient_steps=1, batch_size=SMALL["batch_size"])
+    assert model._n_updates == 1
+
+
+def test_bootstrap_time_limits_false_needs_the_time_in_the_state(make_env, timed_fake_env) -> None:
+    with pytest.raises(ValueError, match="time_feature=True"):
+        make_model("maple", make_env(), **{**SMALL, "bootstrap_time_limits": False})
+    with pytest.raises(ValueError, match="contradict"):
+        make_model(
+            "maple",
+            timed_fake_env(),
+            **{**SMALL, "bootstrap_time_limits": False},
+            replay_buffer_kwargs={"handle_timeout_termination": True},
+        )
