@@ -13,12 +13,19 @@ The return stops at the episode's end, while the learner bootstraps through a ti
 every Stack episode ends at one). For an episode cut by a time limit the script therefore also
 prints the return with a tail: the reward rate of the episode's last ``--tail-calls`` calls,
 held forever, ``γⁿ · rate / (1 − γ)`` for a transition ``n`` calls before the cut. That is the
-value of staying where the episode ended; a Q far above both is an overestimate.
+value of staying where the episode ended; a Q far above both is an overestimate. A run trained
+with ``bootstrap_time_limits=False`` ends its target at the time limit (its buffer records no
+time limits): its return is the whole of what Q estimates, and no tail is added.
+
+``--csv FILE`` appends the summary as one row (the header written with the first), so that
+several runs' comparisons collect in one table.
 """
 
 from __future__ import annotations
 
+import csv
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +33,7 @@ import numpy as np
 import torch as th
 
 from hytl_envs.console import ScriptParser, positive_int, quiet_robosuite
+from hytl_envs.primitives import PRIMITIVE_NAMES
 from hytl_sb3.hybrid_sac.env_facts import env_facts
 from hytl_sb3.runs import RunError, RunFolder
 from hytl_sb3.runs.envs import make_vec_env
@@ -123,6 +131,7 @@ def q_bias(run_dir: Path, checkpoint: str | None, transitions: int, tail_calls: 
         "gap": float((q - followed).mean()),
         "gap_with_tail": float((q - with_tail).mean()),
         "time_limit_share": float((timeouts[: rows.max() + 1] > 0)[episode_ends].mean()),
+        "bootstrap_time_limits": bool(getattr(model, "bootstrap_time_limits", True)),
         "by_primitive": {
             name: {
                 "share": float((taken == k).mean()),
@@ -135,6 +144,39 @@ def q_bias(run_dir: Path, checkpoint: str | None, transitions: int, tail_calls: 
     }
 
 
+#: The columns of ``--csv``: the summary, then each primitive's share, Q and return with tail.
+CSV_COLUMNS = (
+    "run",
+    "checkpoint",
+    "transitions",
+    "reward_per_call",
+    "return",
+    "return_with_tail",
+    "q",
+    "gap",
+    "gap_with_tail",
+    "time_limit_share",
+    "bootstrap_time_limits",
+)
+
+
+def append_csv(path: Path, run_dir: Path, result: dict[str, Any], primitive_names: Sequence[str]) -> None:
+    """Append ``result`` as one row of ``path`` (the header first where the file is new or empty)."""
+    header = list(CSV_COLUMNS) + [
+        f"{name}_{field}" for name in primitive_names for field in ("share", "q", "return_with_tail")
+    ]
+    row = [str(run_dir)] + [result[column] for column in CSV_COLUMNS[1:]]
+    for name in primitive_names:
+        part = result["by_primitive"].get(name)
+        row += [""] * 3 if part is None else [part["share"], part["q"], part["return_with_tail"]]
+    new = not path.is_file() or path.stat().st_size == 0
+    with path.open("a", newline="") as handle:
+        writer = csv.writer(handle)
+        if new:
+            writer.writerow(header)
+        writer.writerow([f"{value:.4f}" if isinstance(value, float) else value for value in row])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = ScriptParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path, help="a hytl-train run folder")
@@ -143,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--tail-calls", type=positive_int, default=5, help="calls whose reward rate a cut episode holds (5)"
     )
+    parser.add_argument("--csv", type=Path, help="also append the summary as one row to this CSV file")
     parser.add_verbose()
     args = parser.parse_args(argv)
     quiet_robosuite(verbose=args.verbose)
@@ -157,13 +200,20 @@ def main(argv: list[str] | None = None) -> int:
         f"reward per call {result['reward_per_call']:.3f}, return that followed {result['return']:.2f}, "
         f"with the tail past a time limit {result['return_with_tail']:.2f}; min-Q {result['q']:.2f}, "
         f"Q − return {result['gap']:+.2f}, Q − return with tail {result['gap_with_tail']:+.2f} "
-        f"({result['time_limit_share']:.0%} of the episodes ended by a time limit)"
+        + (
+            f"({result['time_limit_share']:.0%} of the episodes ended by a time limit)"
+            if result["bootstrap_time_limits"]
+            else "(the critic ends its target at the time limit: no tail)"
+        )
     )
     for name, part in result["by_primitive"].items():
         print(
             f"  {name:<8} {part['share']:6.1%} of the transitions: min-Q {part['q']:8.2f}, "
             f"return with tail {part['return_with_tail']:8.2f}"
         )
+    if args.csv is not None:
+        append_csv(args.csv, args.run_dir, result, PRIMITIVE_NAMES)
+        print(f"appended to {args.csv}")
     return 0
 
 

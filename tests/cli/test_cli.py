@@ -301,6 +301,13 @@ def test_q_bias_compares_the_critic_with_the_return_that_followed(runs, tmp_path
     assert set(parts) <= {"reach", "grasp", "push", "release", "atomic"}
     assert sum(part["share"] for part in parts.values()) == pytest.approx(1.0)
     assert sum(part["share"] * part["q"] for part in parts.values()) == pytest.approx(result["q"], rel=1e-5)
+    assert result["bootstrap_time_limits"] is True  # SB3's default: the tail applies
+    table = tmp_path / "q_bias.csv"
+    for _ in range(2):  # appended: one header, then a row per call
+        assert q_bias.main([str(run), "--transitions", "5", "--csv", str(table)]) == 0
+    rows = list(csv.DictReader(table.open()))
+    assert len(rows) == 2 and rows[0]["run"] == str(run) and rows[0]["checkpoint"] == result["checkpoint"]
+    assert float(rows[0]["q"]) == pytest.approx(result["q"], abs=1e-3)
     copy = tmp_path / "run"
     shutil.copytree(run, copy)
     early = _first_checkpoint_steps(copy)
