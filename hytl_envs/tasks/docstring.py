@@ -21,9 +21,9 @@ hybrid env the same way. SB3's ``check_env`` fails on this ``Tuple`` action (a n
 _OBSERVATION_SPACE = """\
 ``Dict(state=Box({state_dim},) float32, ltl=Box(0, V-1, (max_len,), int16))``. ``state``:
 grip-site position (3, world frame), hand quaternion (4, xyzw), gripper joint positions (2)
-and velocities (2), then {objects} (with ``time_feature=True`` one value more at the end:
-the share of the low-level budget left). ``ltl``: token ids of the *progressed* formula,
-padded with 0."""
+and velocities (2), then {objects}. ``ltl``: token ids of the *progressed* formula, padded
+with 0. With ``time_feature=True``, ``state`` has one value more at its end: the share of the
+low-level budget left."""
 
 _AFFORDANCE_AND_FORMULA_REWARDS = """\
 ``r_aff = −15 (1 − affordance)``; ``r_phi = +1`` at every call at which the progressed
