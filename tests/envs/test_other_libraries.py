@@ -158,3 +158,33 @@ def test_importing_and_making_print_nothing_by_default() -> None:
 def test_hytl_verbose_shows_robosuite_messages() -> None:
     result = run_python(QUIET_CHECK, HYTL_VERBOSE="1")
     assert "[robosuite WARNING]" in result.stderr and "[robosuite INFO]" in result.stderr
+
+
+@pytest.mark.slow
+def test_sb3_sac_ends_its_target_at_the_time_limit_of_a_timed_flat_env() -> None:
+    """SB3's own way of not bootstrapping through a time limit, on the flat id with the time in
+    its state: ``gymnasium.make(id, time_feature=True)`` and ``handle_timeout_termination=False``."""
+    from stable_baselines3 import SAC
+
+    env = gymnasium.make("HyTL-Lift-Flat-v0", time_feature=True)
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        learning_starts=40,
+        batch_size=16,
+        buffer_size=200,
+        policy_kwargs={"net_arch": [16]},
+        replay_buffer_kwargs={"handle_timeout_termination": False},
+        seed=0,
+    )
+    model.learn(60)
+    buffer = model.replay_buffer
+    stored = buffer.pos
+    time_left = buffer.observations["state"][:stored, 0, -1]
+    next_time_left = buffer.next_observations["state"][:stored, 0, -1]
+    ends = buffer.dones[:stored, 0] > 0
+    # Every episode of random calls runs to the time limit: stored as an end, its next state's
+    # time left 0, and the time left falls call by call in between.
+    assert ends.any() and np.all(next_time_left[ends] == 0.0) and np.all(next_time_left[~ends] > 0.0)
+    assert np.all(next_time_left[~ends] < time_left[~ends])
+    env.close()
