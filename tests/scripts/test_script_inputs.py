@@ -105,6 +105,7 @@ SWEEP_FILES = {
     "scripts/stack_450k.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_450k_waypoint_parameters.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_time_limits.toml": ({"hytl"}, (0,), {"HyTL-Stack-v0": 200_000}, "cpu"),
+    "scripts/stack_450k_time_limits.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_bonus_once.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos_critics4.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
@@ -160,20 +161,17 @@ def test_the_waypoint_runs_differ_from_their_baseline_by_their_option_only(
     }
 
 
-def test_the_time_limit_screen_differs_from_the_option_by_its_two_settings_and_budget_only() -> None:
+def test_the_time_limit_runs_differ_from_the_option_by_their_two_settings_and_budget_only() -> None:
     from hytl_sb3.sweep.grid import expand, load_sweep_config
 
     def options(name: str) -> dict[int, dict]:
         return {trial.seed: trial.options for trial in expand(load_sweep_config(ROOT / name))}
 
-    option = options("scripts/stack_450k_waypoint_parameters.toml")[0]
-    assert options("scripts/stack_time_limits.toml") == {
-        0: {
-            **option,
-            "steps": 200_000,
-            "bootstrap_time_limits": False,
-            "env_kwargs": {"time_feature": True},
-        }
+    option = options("scripts/stack_450k_waypoint_parameters.toml")
+    time_limits = {"bootstrap_time_limits": False, "env_kwargs": {"time_feature": True}}
+    assert options("scripts/stack_time_limits.toml") == {0: {**option[0], "steps": 200_000, **time_limits}}
+    assert options("scripts/stack_450k_time_limits.toml") == {
+        seed: {**seed_options, **time_limits} for seed, seed_options in option.items()
     }
 
 
