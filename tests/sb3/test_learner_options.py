@@ -353,9 +353,21 @@ def test_bootstrap_time_limits_decides_whether_the_target_goes_on_past_a_time_li
     batch = model.replay_buffer.sample(SMALL["batch_size"])
     # Every stored episode ended at its time limit: SB3 bootstraps there (done 0) unless told not to.
     assert th.all(batch.dones == (0.0 if bootstrap else 1.0))
-    # The target then has no bootstrapped term: y is the reward (γ V(s') weighs (1 − done)).
-    model.train(gradient_steps=1, batch_size=SMALL["batch_size"])
-    assert model._n_updates == 1
+    # The target's bootstrapped term: raising the target critic's values changes the first critic
+    # loss only where the target goes on past the time limit.
+    critic_losses = []
+    for shift in (0.0, 50.0):
+        model = warmed_up(timed_fake_env, bootstrap_time_limits=bootstrap)
+        with th.no_grad():
+            for parameter in model.critic_target.parameters():
+                if parameter.ndim == 1 and parameter.shape[0] == 1:  # the Q-networks' output biases
+                    parameter.add_(shift)
+        model.train(gradient_steps=1, batch_size=SMALL["batch_size"])
+        critic_losses.append(model.logger.name_to_value["train/critic_loss"])
+    if bootstrap:
+        assert critic_losses[0] != pytest.approx(critic_losses[1], rel=1e-3)
+    else:
+        assert critic_losses[0] == pytest.approx(critic_losses[1], rel=1e-6)
 
 
 def test_bootstrap_time_limits_false_needs_the_time_in_the_state(make_env, timed_fake_env) -> None:
