@@ -101,6 +101,7 @@ SWEEP_FILES = {
         {"HyTL-Lift-v0": 100_000},
         "cpu",
     ),
+    "scripts/lift_main_job_time_limits.toml": ({"hytl"}, (0, 1, 2, 3, 4), {"HyTL-Lift-v0": 100_000}, "cpu"),
     "scripts/stack.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_450k.toml": ({"hytl", "maple"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_450k_waypoint_parameters.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
@@ -172,6 +173,10 @@ def test_the_time_limit_runs_differ_from_the_option_by_their_two_settings_and_bu
     assert options("scripts/stack_time_limits.toml") == {0: {**option[0], "steps": 200_000, **time_limits}}
     assert options("scripts/stack_450k_time_limits.toml") == {
         seed: {**seed_options, **time_limits} for seed, seed_options in option.items()
+    }
+    lift_option = options("scripts/lift_main_job_waypoint_parameters.toml")
+    assert options("scripts/lift_main_job_time_limits.toml") == {
+        seed: {**seed_options, **time_limits} for seed, seed_options in lift_option.items()
     }
 
 
