@@ -243,7 +243,12 @@ _CPU_SCALE: dict[str, Any] = {
 #:   the critics, the networks' learning rate cut to 1e-4 once the entropy targets switch, and
 #:   a discrete entropy target of 0.25 ln K after the switch on every task (MAPLE: 0.5 ln K,
 #:   0.375 ln K on Peg Insertion), so that the training episodes' primitive choice is close to
-#:   the one the deterministic policy makes.
+#:   the one the deterministic policy makes; and in the presets that plan waypoints, the waypoint
+#:   kept out of the parameter policy ``π_p`` (``waypoint_in_parameters=False``; ``π_k`` and
+#:   the critics still read it): measured on Lift (4 of 5 seeds meet the main job's target,
+#:   against 0 of 3 with the waypoint in ``π_p``) and on Stack (ahead of ``maple`` from 200k on
+#:   both seeds), because a waypoint sampled before the episode says nothing about where the
+#:   cube is and ``π_p`` learned to aim at it (docs/learning/stack.md).
 #:
 #: Every profile uses the paper's waypoint guidance, ``"none"`` (HybridSAC's default; ``"cpu"``
 #: says so explicitly): the waypoint is an input of the policy and the critic and nothing is
@@ -262,8 +267,13 @@ PROFILES: dict[str, dict[str, Any]] = {
         "learning_rate_after_switch": 1e-4,
         "discrete_entropy_scales": (0.97, 0.25),
         "waypoint_guidance": "none",
+        "waypoint_in_parameters": False,
     },
 }
+
+#: Profile fields that only mean something with waypoints: a profile sets them on the presets
+#: that plan waypoints (``hytl``, ``maple-way``) and leaves the others as they are.
+WAYPOINT_PROFILE_FIELDS = frozenset({"waypoint_in_parameters"})
 
 #: Per task, the fields a profile sets differently from its own table (applied after it, before
 #: the caller's overrides), as the guidance weights are per task. ``"cpu"``: Stack's entropy
@@ -279,7 +289,8 @@ def get_preset(
 ) -> MethodPreset:
     """The preset of that name (or the given one), with a profile's fields, then ``overrides``.
 
-    :param profile: a name of :data:`PROFILES`
+    :param profile: a name of :data:`PROFILES` (its :data:`WAYPOINT_PROFILE_FIELDS` apply only
+        to a preset that plans waypoints)
     :param env_id: the task the preset is for: the profile's values for it
         (:data:`PROFILE_TASK_FIELDS`) apply, and the guidance weight is resolved
         (:func:`waypoint_shaping_weight`), so that the preset records what the run uses
@@ -292,8 +303,12 @@ def get_preset(
         preset = PRESETS[preset]
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid profiles: {', '.join(PROFILES)}")
-    task_fields = PROFILE_TASK_FIELDS.get(profile, {}).get(env_id or "", {})
-    config = preset.with_fields({**PROFILES[profile], **task_fields, **overrides})
+    profile_fields = {**PROFILES[profile], **PROFILE_TASK_FIELDS.get(profile, {}).get(env_id or "", {})}
+    if not overrides.get("use_waypoints", preset.use_waypoints):
+        profile_fields = {
+            name: value for name, value in profile_fields.items() if name not in WAYPOINT_PROFILE_FIELDS
+        }
+    config = preset.with_fields({**profile_fields, **overrides})
     if env_id is None:
         return config
     return dataclasses.replace(config, waypoint_shaping_weight=waypoint_shaping_weight(config, env_id))

@@ -132,6 +132,13 @@ def test_profiles_apply_before_the_callers_overrides() -> None:
     cpu = get_preset("hytl", "cpu")
     assert {name: cpu.hyperparameters[name] for name in PROFILES["cpu"]} == PROFILES["cpu"]
     assert cpu.use_waypoints and cpu.ltl_encoder == "transformer"  # the method is untouched
+    # The waypoint fields apply to the presets that plan waypoints only: maple has none to keep
+    # out of its parameter head, and is refused the field when a caller names it.
+    assert get_preset("maple-way", "cpu").hyperparameters["waypoint_in_parameters"] is False
+    for name in ("maple", "sac", "traps-tf-ltl", "maple-ltl2action"):
+        assert "waypoint_in_parameters" not in get_preset(name, "cpu").hyperparameters, name
+    assert get_preset("maple", "cpu", use_waypoints=True).hyperparameters["waypoint_in_parameters"] is False
+    assert get_preset("hytl", "cpu", waypoint_in_parameters=True).hyperparameters["waypoint_in_parameters"]
     assert get_preset("hytl", "cpu", batch_size=64).hyperparameters["batch_size"] == 64
     for profile in PROFILES.values():
         assert set(profile) <= set(hyperparameter_types())

@@ -268,6 +268,15 @@ def test_the_parameter_policy_without_waypoint_skips_the_plan_progress_too(make_
 def test_waypoint_in_parameters_needs_waypoints(make_env) -> None:
     with pytest.raises(ValueError, match="needs use_waypoints=True"):
         make_model("maple", make_env(), waypoint_in_parameters=False)
+    # The cpu profile holds the field for the presets that plan waypoints; a caller naming it on
+    # maple is refused all the same.
+    with pytest.raises(ValueError, match="needs use_waypoints=True"):
+        make_model("maple", make_env(), profile="cpu", waypoint_in_parameters=False)
+    cpu = make_model(
+        "hytl", make_env(), profile="cpu", net_arch=(16,), transformer_kwargs=TINY_TRANSFORMER, seed=0
+    )
+    assert cpu.waypoint_in_parameters is False
+    assert cpu.policy._get_constructor_parameters()["waypoint_in_parameters"] is False
 
 
 def test_waypoint_in_parameters_needs_an_extractor_that_names_the_waypoint_columns(make_env) -> None:

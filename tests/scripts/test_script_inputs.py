@@ -139,27 +139,38 @@ def test_sweep_files_expand_to_their_grids(name: str) -> None:
     assert {trial.options.get("profile") for trial in trials} == {profile}
 
 
-@pytest.mark.parametrize(
-    ("baseline", "variant"),
-    [
-        ("scripts/stack_450k.toml", "scripts/stack_450k_waypoint_parameters.toml"),
-        ("scripts/lift_main_job.toml", "scripts/lift_main_job_waypoint_parameters.toml"),
-    ],
-)
-def test_the_waypoint_runs_differ_from_their_baseline_by_their_option_only(
-    baseline: str, variant: str
-) -> None:
+def test_the_waypoint_runs_differ_from_their_baseline_by_their_option_only() -> None:
+    from hytl_sb3.runs.options import RunOptions
     from hytl_sb3.sweep.grid import expand, load_sweep_config
 
     def hytl_options(name: str) -> dict[int, dict]:
         trials = expand(load_sweep_config(ROOT / name))
         return {trial.seed: trial.options for trial in trials if trial.method == "hytl"}
 
-    base = hytl_options(baseline)
-    assert "waypoint_in_parameters" not in next(iter(base.values()))
-    assert hytl_options(variant) == {
+    # Stack's baseline pins the waypoint in the parameter head, as the profile had it then.
+    base = hytl_options("scripts/stack_450k.toml")
+    assert {options["waypoint_in_parameters"] for options in base.values()} == {True}
+    assert hytl_options("scripts/stack_450k_waypoint_parameters.toml") == {
         seed: {**options, "waypoint_in_parameters": False} for seed, options in base.items()
     }
+    # On Lift the option's runs are the main job under the profile as it is now.
+    main_job = hytl_options("scripts/lift_main_job.toml")
+    assert "waypoint_in_parameters" not in next(iter(main_job.values()))
+    option = hytl_options("scripts/lift_main_job_waypoint_parameters.toml")
+    assert option == {
+        seed: {**options, "waypoint_in_parameters": False} for seed, options in main_job.items()
+    }
+    for seed, options in main_job.items():
+        presets = []
+        for values in (options, option[seed]):
+            run = {name: value for name, value in values.items() if name in RunOptions.names()}
+            fields = {name: value for name, value in values.items() if name not in RunOptions.names()}
+            run_options = RunOptions.from_mapping(
+                {"env": "HyTL-Lift-v0", "algo": "hytl", "seed": seed, **run}
+            )
+            presets.append(run_options.preset(fields))
+        assert presets[0] == presets[1]
+        assert presets[0].hyperparameters["waypoint_in_parameters"] is False
 
 
 def test_the_time_limit_runs_differ_from_the_option_by_their_two_settings_and_budget_only() -> None:
@@ -236,6 +247,9 @@ def test_the_earlier_stack_runs_pin_the_guidance_they_ran_with_and_the_450k_swee
     for trial in expand(load_sweep_config(ROOT / "scripts/stack.toml")):
         assert trial.options["waypoint_guidance"] == "released"
         assert trial.options["entropy_switch_steps"] == 8_000
+    for name in ("lift_comparison", "stack", "stack_450k", "stack_bonus_once", "stack_demos"):
+        for trial in expand(load_sweep_config(ROOT / f"scripts/{name}.toml")):
+            assert trial.options["waypoint_in_parameters"] is True, name  # the profile's then
     for trial in expand(load_sweep_config(ROOT / "scripts/stack_450k.toml")):
         assert "waypoint_guidance" not in trial.options and "entropy_switch_steps" not in trial.options
         preset = RunOptions(env=trial.task, algo=trial.method, profile="cpu").preset()
