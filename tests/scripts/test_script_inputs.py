@@ -107,6 +107,7 @@ SWEEP_FILES = {
     "scripts/stack_450k_waypoint_parameters.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_time_limits.toml": ({"hytl"}, (0,), {"HyTL-Stack-v0": 200_000}, "cpu"),
     "scripts/stack_450k_time_limits.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
+    "scripts/stack_450k_maple_time_limits.toml": ({"maple"}, (0, 1), {"HyTL-Stack-v0": 450_000}, "cpu"),
     "scripts/stack_bonus_once.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
     "scripts/stack_demos_critics4.toml": ({"hytl"}, (0, 1), {"HyTL-Stack-v0": 300_000}, "cpu"),
@@ -184,6 +185,16 @@ def test_the_time_limit_runs_differ_from_the_option_by_their_two_settings_and_bu
     assert options("scripts/stack_time_limits.toml") == {0: {**option[0], "steps": 200_000, **time_limits}}
     assert options("scripts/stack_450k_time_limits.toml") == {
         seed: {**seed_options, **time_limits} for seed, seed_options in option.items()
+    }
+    maple = {
+        trial.seed: trial.options
+        for trial in expand(load_sweep_config(ROOT / "scripts/stack_450k.toml"))
+        if trial.method == "maple"
+    }
+    pinned = {"waypoint_in_parameters": True}  # the hytl runs' architecture then, no-op for maple
+    assert options("scripts/stack_450k_maple_time_limits.toml") == {
+        seed: {**{k: v for k, v in seed_options.items() if k not in pinned}, **time_limits}
+        for seed, seed_options in maple.items()
     }
     lift_option = options("scripts/lift_main_job_waypoint_parameters.toml")
     assert options("scripts/lift_main_job_time_limits.toml") == {
