@@ -41,7 +41,9 @@ Lines too long for the band are wrapped, then shortened with ``…``. ``recorder
 the captioned frames (``uint8``, ``(height + band, width, 3)``, drawn when read: the recorder
 keeps each render at one byte a pixel, in the palette of the first, about 45 MB a 150-step
 episode at 480 × 640), ``recorder.captions`` their captions as text (the band's lines) and
-``recorder.episodes`` each episode's success step. Under an SB3 ``DummyVecEnv``
+``recorder.episodes`` each episode's success step; ``recorder.save_frames("frames.png", [0, 15,
+-1])`` writes chosen frames of every episode as one picture (a row per episode; a negative step
+counts back from the episode's last frame). Under an SB3 ``DummyVecEnv``
 (``VideoRecorder(vec_env.envs[0])``) the automatic resets are recorded like any other. The env
 must be made with ``render_mode="rgb_array"``; frames narrower than ``min_width`` pixels are scaled up so that
 the captions stay readable. A recorder records until :meth:`VideoRecorder.detach` (or the end
@@ -279,6 +281,63 @@ class VideoRecorder:
             images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
         else:
             _write_mp4(frames, path, fps)
+        return path
+
+    def frame_at(self, episode: int, step: int) -> np.ndarray:
+        """The captioned frame of a recorded episode at a low-level step.
+
+        :param episode: the episode's number in the recording (1 for the first)
+        :param step: ``s >= 0``: the frame at the episode's low-level step ``s`` (0 is the reset;
+            its last frame if the episode ended sooner); ``s < 0`` counts back from its last
+            frame (``-1`` is the last)
+        :raises ValueError: for an episode that was not recorded
+        """
+        records = [record for record in self._records if record.episode == episode]
+        if not records:
+            raise ValueError(f"no episode {episode} recorded; recorded: {sorted(self._outcomes()) or 'none'}")
+        if step < 0:
+            record = records[max(len(records) + step, 0)]
+        else:
+            record = [candidate for candidate in records if candidate.steps <= step][-1]
+        return np.asarray(self._draw(record, self._outcomes()[episode]))
+
+    def save_frames(self, path: str | Path, steps: Sequence[int], width: int | None = None) -> Path:
+        """Write chosen frames of every recorded episode as one PNG: a row per episode, a
+        column per entry of ``steps`` (:meth:`frame_at`), each frame with its caption band.
+
+        :param width: scale each frame to this many pixels wide (aspect kept); ``None``: as rendered
+        :raises ValueError: for a path that is not ``.png``, no steps, no frames recorded or a
+            width below 64
+        """
+        path = Path(path)
+        if path.suffix.lower() != ".png":
+            raise ValueError(f"frames are written as a PNG: {path} does not end in .png")
+        steps = [int(step) for step in steps]
+        if not steps:
+            raise ValueError("no steps given: name at least one low-level step (0 is the reset, -1 the last)")
+        if not self._records:
+            raise ValueError("no frames recorded: attach the recorder before reset() and step()")
+        if width is not None and width < 64:
+            raise ValueError(f"width must be at least 64 pixels, got {width}")
+        rows = []
+        for episode in sorted(self._outcomes()):
+            frames = [Image.fromarray(self.frame_at(episode, step)) for step in steps]
+            if width is not None:
+                height = round(frames[0].height * width / frames[0].width)
+                frames = [frame.resize((width, height), Image.Resampling.LANCZOS) for frame in frames]
+            rows.append(frames)
+        gap = 4
+        frame_width, frame_height = rows[0][0].size
+        sheet = Image.new(
+            "RGB",
+            (len(steps) * (frame_width + gap) - gap, len(rows) * (frame_height + gap) - gap),
+            (255, 255, 255),
+        )
+        for row, frames in enumerate(rows):
+            for column, frame in enumerate(frames):
+                sheet.paste(frame, (column * (frame_width + gap), row * (frame_height + gap)))
+        path.parent.mkdir(parents=True, exist_ok=True)
+        sheet.save(path)
         return path
 
     # ------------------------------------------------------------------ recording

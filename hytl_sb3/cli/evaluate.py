@@ -10,6 +10,11 @@ wrapped, each episode's first success marked). With ``--video`` it renders the e
 offscreen at the control rate, one captioned frame per low-level step
 (:class:`hytl_envs.video.VideoRecorder`: the primitive and its command, the progressed formula,
 the labels that hold, the step count), as a GIF at 10 fps (or an MP4 when ffmpeg is installed).
+With ``--frames 0,15,-1`` it renders them too and writes ``frames.png``: those frames of every
+episode, a row per episode, each captioned as in the video (low-level steps from the episode's
+start, 0 being the reset; a negative one counts back from its last frame, ``-1`` the last)::
+
+    hytl-eval runs/lift-hytl --episodes 3 --out eval --frames 0,15,30,-1
 
 Compositionality (see :mod:`hytl_sb3.metrics`): over the successful episodes only (undefined
 with fewer than two), the mean over pairs of ``1 − Lev(a, b) / max(|a|, |b|)``, where ``a``,
@@ -54,8 +59,29 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--video", type=Path, metavar="FILE", help="render the episodes to FILE (.gif or .mp4)"
     )
+    parser.add_argument(
+        "--frames",
+        type=_frame_steps,
+        metavar="STEPS",
+        help="write frames.png: these low-level steps of every episode, comma-separated "
+        "(0 is the reset, -1 the last frame), e.g. 0,15,-1",
+    )
+    parser.add_argument(
+        "--frame-width", type=int, default=320, metavar="PX", help="width of each frame in frames.png"
+    )
     add_verbose(parser)
     return parser
+
+
+def _frame_steps(text: str) -> list[int]:
+    """``"0,15,-1"`` as ``[0, 15, -1]``."""
+    try:
+        steps = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected low-level steps separated by commas, e.g. 0,15,-1; got {text!r}"
+        ) from None
+    return steps
 
 
 def _without_nan(value: Any) -> Any:
@@ -77,6 +103,9 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     quiet_robosuite(verbose=args.verbose)
     if args.episodes <= 0:
         raise UsageError(f"--episodes must be positive, got {args.episodes}")
+    if args.frame_width < 64:
+        raise UsageError(f"--frame-width must be at least 64 pixels, got {args.frame_width}")
+    rendering = args.video is not None or args.frames is not None
     if args.video is not None:
         from hytl_envs.video import check_video_path
 
@@ -85,6 +114,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
             check_video_path(args.video, make_folder=True)
         except ValueError as error:
             raise UsageError(f"--video {args.video}: {error}") from error
+    if rendering:
         prepare_offscreen_rendering()  # before robosuite is imported
     from hytl_sb3.analysis.plots import plot_action_sketches
     from hytl_sb3.runs.checkpoints import checkpoint_for
@@ -97,7 +127,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if args.checkpoint is not None:  # a wrong name fails before robosuite starts
         checkpoint_for(run_folder, args.checkpoint, options.checkpoint_every)
     env_kwargs = dict(options.env_kwargs)
-    if args.video is not None:
+    if rendering:
         env_kwargs["render_mode"] = "rgb_array"
     env = make_vec_env(options.env, preset, 1, None, env_kwargs, "dummy")
     recorder = None
@@ -107,7 +137,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         )
         path = checkpoint.path
         seed = args.seed if args.seed is not None else FRESH_SEED_OFFSET + options.seed
-        if args.video is not None:
+        if rendering:
             from hytl_envs.video import VideoRecorder
 
             recorder = VideoRecorder(env.envs[0])  # one captioned frame per low-level step
@@ -147,10 +177,14 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         args.out / "action_sketch.png",
         title=f"{preset.name} on {options.env}: primitive calls per episode",
     )
-    if recorder is not None:
+    if recorder is not None and args.video is not None:
         recorder.save(args.video, fps=10)
         megabytes = args.video.stat().st_size / 1e6
         print(f"wrote {args.video} ({len(recorder.frames)} frames at 10 fps, {megabytes:.1f} MB)")
+    if recorder is not None and args.frames is not None:
+        sheet = recorder.save_frames(args.out / "frames.png", args.frames, width=args.frame_width)
+        steps = ", ".join(str(step) for step in args.frames)
+        print(f"wrote {sheet} (steps {steps} of each of the {args.episodes} episodes)")
 
     print(f"{preset.name} on {options.env} ({path}), {args.episodes} episodes from seed {seed}:")
     for key in (

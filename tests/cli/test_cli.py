@@ -420,6 +420,28 @@ def test_eval_renders_a_captioned_gif_at_the_control_rate(tmp_path: Path, tiny: 
         evaluate.run(
             [str(out), "--episodes", "1", "--out", str(tmp_path / "e"), "--video", str(tmp_path / "x.avi")]
         )
+    # --frames renders without a video: the chosen steps of each episode, a row per episode.
+    report = evaluate.run(
+        [
+            str(out),
+            "--episodes",
+            "2",
+            "--out",
+            str(tmp_path / "f"),
+            "--frames",
+            "0,1,-1",
+            "--frame-width",
+            "96",
+        ]
+    )
+    with Image.open(tmp_path / "f" / "frames.png") as image:
+        width, height = image.size
+    assert width == 3 * 96 + 2 * 4 and height > 2 * 96
+    assert len(report["episodes_detail"]) == 2 and not list((tmp_path / "f").glob("*.gif"))
+    with pytest.raises(SystemExit):
+        evaluate.run([str(out), "--out", str(tmp_path / "g"), "--frames", "0,last"])
+    with pytest.raises(UsageError, match="at least 64 pixels"):
+        evaluate.run([str(out), "--out", str(tmp_path / "g"), "--frames", "0", "--frame-width", "8"])
 
 
 def test_config_file_sets_options_and_preset_fields(tmp_path: Path) -> None:

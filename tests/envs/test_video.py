@@ -128,6 +128,43 @@ def test_the_caption_numbers_the_episodes_and_gives_each_its_outcome(env, tmp_pa
         recorder.keep_episodes(-1)
 
 
+def test_chosen_frames_of_every_episode_are_written_as_one_picture(env, tmp_path):
+    with VideoRecorder(env) as recorder:
+        env.reset(seed=4)
+        infos = run_calls(env, CALLS)  # 1 + reach + release steps
+        env.reset(seed=5)
+        run_calls(env, CALLS[:1])  # one atomic step
+    first = 1 + sum(info["low_level_steps"] for info in infos)
+    assert len(recorder.frames) == first + 2
+    # Steps from the start (0 is the reset), from the end, and past the episode's end.
+    assert np.array_equal(recorder.frame_at(1, 0), recorder.frames[0])
+    assert np.array_equal(recorder.frame_at(1, 1), recorder.frames[1])
+    assert np.array_equal(recorder.frame_at(1, -1), recorder.frames[first - 1])
+    assert np.array_equal(recorder.frame_at(2, 0), recorder.frames[first])
+    assert np.array_equal(recorder.frame_at(2, 500), recorder.frames[-1])
+    assert np.array_equal(recorder.frame_at(2, -9), recorder.frames[first])  # clipped to the reset
+
+    path = recorder.save_frames(tmp_path / "sheet" / "frames.png", [0, 1, -1])
+    height, width, _ = recorder.frames[0].shape
+    with Image.open(path) as image:
+        sheet = np.asarray(image.convert("RGB"))
+    assert sheet.shape == (2 * height + 4, 3 * width + 8, 3)  # 2 episodes x 3 steps, 4 px apart
+    cell = sheet[height + 4 :, 2 * (width + 4) :]  # episode 2, its last frame
+    assert np.array_equal(cell, recorder.frames[-1])
+    small = recorder.save_frames(tmp_path / "small.png", [-1], width=128)
+    with Image.open(small) as image:
+        assert image.size == (128, 2 * round(height * 128 / width) + 4)
+
+    with pytest.raises(ValueError, match=r"no episode 3 recorded; recorded: \[1, 2\]"):
+        recorder.frame_at(3, 0)
+    with pytest.raises(ValueError, match=r"does not end in \.png"):
+        recorder.save_frames(tmp_path / "frames.gif", [0])
+    with pytest.raises(ValueError, match="no steps given"):
+        recorder.save_frames(tmp_path / "frames.png", [])
+    with pytest.raises(ValueError, match="at least 64 pixels"):
+        recorder.save_frames(tmp_path / "frames.png", [0], width=10)
+
+
 def test_mp4_frames_are_piped_to_ffmpeg(env, tmp_path, monkeypatch):
     """With a stand-in ffmpeg that stores its input: every frame's RGB bytes reach it, in order."""
     fake = tmp_path / "bin" / "ffmpeg"
