@@ -1,4 +1,4 @@
-"""``hytl-eval``: deterministic evaluation of a trained run on fresh seeds.
+"""``hytl-eval``: evaluation of a trained run on fresh seeds, deterministic unless ``--stochastic``.
 
     hytl-eval runs/lift-hytl --episodes 20 --out runs/lift-hytl/eval
     hytl-eval runs/lift-hytl --episodes 3 --out eval --checkpoint 12000 --video eval/lift.gif
@@ -10,6 +10,11 @@ wrapped, each episode's first success marked). With ``--video`` it renders the e
 offscreen at the control rate, one captioned frame per low-level step
 (:class:`hytl_envs.video.VideoRecorder`: the primitive and its command, the progressed formula,
 the labels that hold, the step count), as a GIF at 10 fps (or an MP4 when ffmpeg is installed).
+``--stochastic`` samples every action from the policy, as the training episodes do, instead of
+taking its mode (the paper's protocol, the default): where the two success rates differ, the
+deterministic policy is not the one the critic learned from. The draws are seeded (torch's
+generator from the first episode's seed), so a stochastic evaluation repeats too.
+
 With ``--frames 0,15,-1`` it renders them too and writes ``frames.png``: those frames of every
 episode, a row per episode, each captioned as in the video (low-level steps from the episode's
 start, 0 being the reset; a negative one counts back from its last frame, ``-1`` the last)::
@@ -58,6 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--video", type=Path, metavar="FILE", help="render the episodes to FILE (.gif or .mp4)"
+    )
+    parser.add_argument(
+        "--stochastic",
+        action="store_true",
+        help="sample the actions from the policy, as in training (default: its mode, deterministic)",
     )
     parser.add_argument(
         "--frames",
@@ -141,8 +151,19 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
             from hytl_envs.video import VideoRecorder
 
             recorder = VideoRecorder(env.envs[0])  # one captioned frame per low-level step
+        if args.stochastic:
+            import torch
+
+            torch.manual_seed(seed)  # the policy's draws repeat with the episodes' seeds
         with tqdm(total=args.episodes, unit="episode", desc="hytl-eval", disable=None) as bar:
-            result = evaluate(model, env, args.episodes, seed=seed, on_episode=lambda _: bar.update())
+            result = evaluate(
+                model,
+                env,
+                args.episodes,
+                seed=seed,
+                deterministic=not args.stochastic,
+                on_episode=lambda _: bar.update(),
+            )
         if recorder is not None:
             recorder.detach()
             recorder.keep_episodes(args.episodes)  # not the reset the vector env made after the last
@@ -157,6 +178,7 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "env_id": options.env,
         "algo": preset.name,
         "first_seed": seed,
+        "deterministic": not args.stochastic,
         **summary,
         "episodes_detail": [
             {
@@ -186,7 +208,8 @@ def run(argv: Sequence[str] | None = None) -> dict[str, Any]:
         steps = ", ".join(str(step) for step in args.frames)
         print(f"wrote {sheet} (steps {steps} of each of the {args.episodes} episodes)")
 
-    print(f"{preset.name} on {options.env} ({path}), {args.episodes} episodes from seed {seed}:")
+    policy = "stochastic" if args.stochastic else "deterministic"
+    print(f"{preset.name} on {options.env} ({path}), {args.episodes} {policy} episodes from seed {seed}:")
     for key in (
         "success_rate",
         "mean_return",

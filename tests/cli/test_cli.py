@@ -193,6 +193,26 @@ def test_eval_writes_json_and_sketch(runs: dict[tuple[str, int], Path], tmp_path
     assert report["model"].endswith(f"step_{int(early):09d}")
     width, height = _image_size(tmp_path / "action_sketch.png")
     assert width > height
+    assert written["deterministic"] is True
+
+
+def test_eval_samples_the_policy_with_stochastic_and_repeats_with_its_seed(
+    runs: dict[tuple[str, int], Path], tmp_path: Path
+) -> None:
+    run = str(runs[("maple", 0)])
+    deterministic = evaluate.run([run, "--episodes", "2", "--out", str(tmp_path / "d")])
+    first = evaluate.run([run, "--episodes", "2", "--out", str(tmp_path / "s1"), "--stochastic"])
+    again = evaluate.run([run, "--episodes", "2", "--out", str(tmp_path / "s2"), "--stochastic"])
+    assert json.loads((tmp_path / "s1" / "eval.json").read_text())["deterministic"] is False
+
+    def calls(report: dict) -> list[list[str]]:
+        return [episode["primitives"] for episode in report["episodes_detail"]]
+
+    def returns(report: dict) -> list[float]:
+        return [episode["return"] for episode in report["episodes_detail"]]
+
+    assert calls(first) == calls(again) and returns(first) == returns(again)  # seeded draws
+    assert returns(first) != returns(deterministic)  # sampled parameters move the arm elsewhere
 
 
 def test_explain_writes_the_heatmap(runs: dict[tuple[str, int], Path], tmp_path: Path) -> None:
