@@ -276,11 +276,14 @@ PROFILES: dict[str, dict[str, Any]] = {
 WAYPOINT_PROFILE_FIELDS = frozenset({"waypoint_in_parameters"})
 
 #: Per task, the fields a profile sets differently from its own table (applied after it, before
-#: the caller's overrides), as the guidance weights are per task. ``"cpu"``: Stack's entropy
-#: switch comes later than Lift's 8,000 gradient steps, which on Stack ends the exploration of
-#: ``grasp`` before it has learned to aim (docs/learning/stack.md).
+#: the caller's overrides), as the guidance weights are per task. ``"cpu"`` on Stack: the
+#: entropy switch comes later than Lift's 8,000 gradient steps, which on Stack ends the
+#: exploration of ``grasp`` before it has learned to aim; and the critic's target ends at the
+#: time limit (``bootstrap_time_limits=False``, with the time left in the state:
+#: :func:`required_env_kwargs`), where bootstrapping through it let Q climb 200-250 above the
+#: returns that followed (docs/learning/stack.md). Lift keeps what was measured on it.
 PROFILE_TASK_FIELDS: dict[str, dict[str, dict[str, Any]]] = {
-    "cpu": {"HyTL-Stack-v0": {"entropy_switch_steps": 30_000}},
+    "cpu": {"HyTL-Stack-v0": {"entropy_switch_steps": 30_000, "bootstrap_time_limits": False}},
 }
 
 
@@ -329,6 +332,24 @@ def waypoint_shaping_weight(config: MethodPreset, env_id: str | None) -> float:
     return WAYPOINT_SHAPING_WEIGHTS.get(env_id or "", DEFAULT_WAYPOINT_SHAPING_WEIGHT)
 
 
+def required_env_kwargs(config: MethodPreset, env_id: str | None) -> dict[str, Any]:
+    """The env arguments a preset needs on a task: ``time_feature=True`` where it ends the
+    critic's target at the time limit (``bootstrap_time_limits=False``: the state must show the
+    time left) and the task takes the argument; ``{}`` otherwise.
+
+    ``hytl-train`` and :func:`make_model` (given an env id) add them unless the caller set them.
+    """
+    if config.hyperparameters.get("bootstrap_time_limits", True) or env_id is None:
+        return {}
+    from hytl_envs.registration import env_kwarg_names
+
+    try:
+        names = env_kwarg_names(env_id)
+    except ValueError:  # not a HyTL id: the env is the caller's to make
+        return {}
+    return {"time_feature": True} if "time_feature" in names else {}
+
+
 def flatten_env(env: gymnasium.Env, primitives: Sequence[str] | None) -> gymnasium.Env:
     """Wrap a Tuple-action HyTL env in ``FlattenHybridAction``, restricted to ``primitives`` if given."""
     from hytl_envs.wrappers import FlattenHybridAction
@@ -342,18 +363,22 @@ def make_model(
     """Build the HybridSAC model of a preset.
 
     :param preset: a name of :data:`PRESETS` or a :class:`MethodPreset`
-    :param profile: a name of :data:`PROFILES` applied before ``overrides``
-    :param env: an env id, an env with the Tuple hybrid action (wrapped in
+    :param profile: a name of :data:`PROFILES` applied before ``overrides``, with its values for
+        the env's task (:data:`PROFILE_TASK_FIELDS`)
+    :param env: an env id (made with the arguments the preset needs on it,
+        :func:`required_env_kwargs`), an env with the Tuple hybrid action (wrapped in
         ``FlattenHybridAction`` here), one already flattened, or a VecEnv of flattened envs
     :param overrides: method fields and HybridSAC arguments (``learning_rate``, ``batch_size``,
         ``learning_starts``, ``seed``, ...; :meth:`MethodPreset.with_fields`)
     :return: the model, ready to ``learn``
     """
-    config = get_preset(preset, profile, **overrides)
     if isinstance(env, str):
         import hytl_envs  # noqa: F401  (registers the ids)
 
-        env = gymnasium.make(env)
+        config = get_preset(preset, profile, env, **overrides)
+        env = gymnasium.make(env, **required_env_kwargs(config, env))
+    else:
+        config = get_preset(preset, profile, env_facts(env).env_id, **overrides)
     if not isinstance(env, VecEnv) and isinstance(env.action_space, spaces.Tuple):
         env = flatten_env(env, config.primitives)
 
@@ -401,6 +426,7 @@ __all__ = [
     "PRESETS",
     "PROFILES",
     "PROFILE_TASK_FIELDS",
+    "WAYPOINT_PROFILE_FIELDS",
     "WAYPOINT_SHAPING_WEIGHTS",
     "EnvFacts",
     "MethodPreset",
@@ -409,6 +435,7 @@ __all__ = [
     "get_preset",
     "hyperparameter_types",
     "make_model",
+    "required_env_kwargs",
     "waypoint_guidance",
     "waypoint_shaping_weight",
 ]

@@ -39,9 +39,10 @@ def check_options(model: HybridSAC) -> None:
         time_feature = env_facts(model.env).time_feature
         if time_feature is False:
             raise ValueError(
-                "bootstrap_time_limits=False ends the critic's target at the time limit: the env must "
-                "put the time left in its state (make it with time_feature=True: hytl-train "
-                "--env-kwarg time_feature=true)"
+                "bootstrap_time_limits=False ends the critic's target at the time limit (the cpu "
+                "profile's on Stack): the env must put the time left in its state (make it with "
+                "time_feature=True, or pass its id to make_model, which does; or keep "
+                "bootstrap_time_limits=True)"
             )
     if not 0.0 <= prior_batch_fraction < 1.0:
         raise ValueError(f"prior_batch_fraction must be in [0, 1), got {prior_batch_fraction}")

@@ -8,6 +8,7 @@ once and keeps the previous checkpoint).
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import shutil
 import signal
@@ -23,7 +24,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 
 from hytl_sb3.hybrid_sac import HybridSAC
-from hytl_sb3.presets import MethodPreset, make_model
+from hytl_sb3.presets import MethodPreset, make_model, required_env_kwargs
 from hytl_sb3.runs.callbacks import (
     LowLevelProgressBar,
     LowLevelStepCounter,
@@ -63,6 +64,26 @@ def _add_demonstrations(model: HybridSAC, options: RunOptions) -> None:
     )
 
 
+def _with_required_env_kwargs(options: RunOptions, preset: MethodPreset) -> RunOptions:
+    """The options with the env arguments the preset needs (:func:`required_env_kwargs`) added
+    where the caller did not set them; ``config.json`` records the result, so a resumed or
+    evaluated run makes the same env."""
+    added = {
+        name: value
+        for name, value in required_env_kwargs(preset, options.env).items()
+        if name not in options.env_kwargs
+    }
+    if not added:
+        return options
+    shown = ", ".join(f"{name}={value}" for name, value in added.items())
+    print(
+        f"hytl-train: env kwarg {shown}: the critic's target ends at the time limit "
+        "(bootstrap_time_limits=False), so the state shows the time left",
+        flush=True,
+    )
+    return dataclasses.replace(options, env_kwargs={**options.env_kwargs, **added})
+
+
 def train_run(
     run: RunFolder,
     options: RunOptions,
@@ -89,7 +110,7 @@ def train_run(
     :raises RunError: for bad options, a folder that holds a run, or one another process trains
     :raises Interrupted: when a signal stopped training (a checkpoint was written)
     """
-    options = options.resolved()
+    options = _with_required_env_kwargs(options.resolved(), preset)
     preset = preset.with_fields({"seed": options.seed})
     created = not run.path.exists()
     try:

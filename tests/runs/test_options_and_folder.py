@@ -131,3 +131,18 @@ def test_recorded_presets_read_back_exactly() -> None:
         preset_from_json({**recorded, "bogus": 1})
     with pytest.raises(RunError, match="batch_size: expected an integer"):
         preset_from_json({**recorded, "batch_size": "many"})
+
+
+def test_a_run_gets_the_env_arguments_its_preset_needs_unless_it_set_them(capsys) -> None:
+    from hytl_sb3.runs.train import _with_required_env_kwargs
+
+    stack = RunOptions(env="HyTL-Stack-v0", algo="hytl", profile="cpu", steps=10)
+    effective = _with_required_env_kwargs(stack, stack.preset())
+    assert effective.env_kwargs == {"time_feature": True}  # what config.json then records
+    assert "time_feature=True" in capsys.readouterr().out
+    chosen = dataclasses.replace(stack, env_kwargs={"time_feature": False, "horizon": 50})
+    assert _with_required_env_kwargs(chosen, chosen.preset()).env_kwargs == chosen.env_kwargs
+    lift = RunOptions(env="HyTL-Lift-v0", algo="hytl", profile="cpu", steps=10)
+    assert _with_required_env_kwargs(lift, lift.preset()) == lift
+    bootstrapping = stack.preset({"bootstrap_time_limits": True})
+    assert _with_required_env_kwargs(stack, bootstrapping).env_kwargs == {}

@@ -16,6 +16,7 @@ from hytl_sb3.presets import (
     get_preset,
     hyperparameter_types,
     make_model,
+    required_env_kwargs,
     waypoint_shaping_weight,
 )
 from hytl_sb3.task_representation import LTL2ActionGNN, LTLTransformer
@@ -177,3 +178,32 @@ def test_waypoint_guidance_weight_per_task() -> None:
     )
     assert make_model("traps-tf-ltl", env, seed=0, **TINY).waypoint_shaping_weight == 0.0
     env.close()
+
+
+def test_the_cpu_profile_ends_stacks_critic_target_at_the_time_limit_and_shows_the_time() -> None:
+    stack, lift = get_preset("hytl", "cpu", "HyTL-Stack-v0"), get_preset("hytl", "cpu", "HyTL-Lift-v0")
+    assert stack.hyperparameters["bootstrap_time_limits"] is False
+    assert "bootstrap_time_limits" not in lift.hyperparameters  # Lift keeps what was measured on it
+    assert required_env_kwargs(stack, "HyTL-Stack-v0") == {"time_feature": True}
+    assert required_env_kwargs(lift, "HyTL-Lift-v0") == {}
+    assert required_env_kwargs(stack, "CartPole-v1") == {}  # not a HyTL id: the caller's env
+    kept = get_preset("maple", "cpu", "HyTL-Stack-v0", bootstrap_time_limits=True)
+    assert required_env_kwargs(kept, "HyTL-Stack-v0") == {}
+
+
+def test_make_model_applies_the_profiles_task_fields_and_makes_the_env_they_need() -> None:
+    import gymnasium
+
+    import hytl_envs  # noqa: F401  (registers the ids)
+
+    # Given the id, make_model makes the env with the time feature the profile's target needs.
+    by_id = make_model("maple", "HyTL-Stack-v0", profile="cpu", seed=0, **TINY)
+    assert by_id.entropy_switch_steps == 30_000 and by_id.bootstrap_time_limits is False
+    assert by_id.env.get_attr("time_feature") == [True]
+    # Given an env, the task's fields apply too; one without the time feature is refused.
+    with pytest.raises(ValueError, match="time_feature=True"):
+        make_model("maple", gymnasium.make("HyTL-Stack-v0"), profile="cpu", seed=0, **TINY)
+    shown = make_model("maple", gymnasium.make("HyTL-Stack-v0", time_feature=True), profile="cpu", **TINY)
+    assert shown.entropy_switch_steps == 30_000 and shown.bootstrap_time_limits is False
+    lift = make_model("maple", _lift_env(), profile="cpu", seed=0, **TINY)
+    assert lift.entropy_switch_steps == 8_000 and lift.bootstrap_time_limits is True

@@ -192,9 +192,13 @@ def test_runs_record_the_effective_guidance_and_older_runs_read_as_released() ->
     assert preset_from_json(recorded).hyperparameters["waypoint_guidance"] == "none"
 
 
-def test_make_model_keeps_the_guidance_of_a_profiled_preset(make_env) -> None:
+def test_make_model_keeps_the_guidance_of_a_profiled_preset(fake_env_class) -> None:
+    from hytl_envs.wrappers import FlattenHybridAction
+
     preset = get_preset("hytl", "cpu", "HyTL-Stack-v0", waypoint_guidance="potential", n_waypoints=3)
-    model = make_model(preset, make_env())  # make_model's own default profile changes nothing
+    # The profile ends Stack's critic target at the time limit: the env shows the time left.
+    env = FlattenHybridAction(fake_env_class(time_feature=True))
+    model = make_model(preset, env)  # make_model's own default profile changes nothing
     assert model.waypoint_guidance == "potential" and model.waypoint_shaping_weight == 10.0
     assert model._waypoint_rollout is not None and model._waypoint_rollout.mode == "potential"
 
