@@ -16,7 +16,11 @@ a primitive in), and prints, for the deterministic grasp (the squashed mean of t
 - **what the waypoint tells** (runs with waypoints): R² of a linear fit of the object's x and y
   on the waypoint, which is near 0 when the waypoint carries nothing about where the object is;
 - **the critic's preference**: ``Q(grasp, aim) − Q(atomic, its mean)``, the minimum over the
-  Q-networks, on the same states.
+  Q-networks, on the same states, and on those where the first object rests (its centre below
+  ``--lifted-z``, Stack's lift height by default: a state where the task needs a grasp);
+- **the deterministic choice**: the share of each primitive as the mode of ``π_k``, in the
+  states where the first object rests and in those where it is lifted (the aim's share inside
+  the box is given for the resting states too).
 
 ``--weights`` reads the networks from another checkpoint of the run (one whose replay buffer was
 dropped, an older milestone) and probes them on the states of ``--checkpoint``; ``--states-of``
@@ -52,13 +56,18 @@ from hytl_sb3.runs.models import load_run_model, read_run, report_skipped
 FIRST_OBJECT_POS = slice(OBJECT_STATE.start, OBJECT_STATE.start + 3)
 #: Half-width of the grasp affordance box (the default primitive geometry's, every task's).
 GRASP_BOX = PrimitiveConfig().affordance_thresholds["grasp"]
+#: World z above which the first object counts as lifted: Stack's lift height (MAPLE's reward:
+#: the table top at 0.80 plus 4 cm), where a 2 cm cube resting on the table has its centre at 0.82.
+LIFTED_Z = 0.84
 
 
-def _heads(policy: Any, observations: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor]:
-    """The features of each state and the mean ``(N, K, P)`` of every primitive's parameters."""
+def _heads(policy: Any, observations: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    """The features of each state, ``log π_k`` ``(N, K)`` and the mean ``(N, K, P)`` of every
+    primitive's parameters."""
     with th.no_grad():
         features = policy.extract_features(observations, policy.features_extractor)
-        return features, policy.actor.heads(features)[1]
+        log_pi_k, mean, _ = policy.actor.heads(features)
+        return features, log_pi_k, mean
 
 
 def _targets(mean: th.Tensor) -> np.ndarray:
@@ -71,7 +80,7 @@ def _targets(mean: th.Tensor) -> np.ndarray:
 
 def grasp_targets(policy: Any, observations: dict[str, th.Tensor]) -> np.ndarray:
     """``(N, 3)`` world-frame targets of the deterministic grasp in each state."""
-    return _targets(_heads(policy, observations)[1])
+    return _targets(_heads(policy, observations)[2])
 
 
 def _swapped(observations: dict[str, th.Tensor], key: str, columns: slice | None, order: th.Tensor):
@@ -84,9 +93,23 @@ def _swapped(observations: dict[str, th.Tensor], key: str, columns: slice | None
     return {**observations, key: value}
 
 
-def probe_aim(policy: Any, observations: dict[str, th.Tensor], seed: int = 0) -> dict[str, Any]:
+def _choice_shares(log_pi_k: th.Tensor, allowed: th.Tensor, rows: np.ndarray) -> dict[str, float]:
+    """The share of each allowed primitive as the mode of ``π_k`` over ``rows`` (empty: none)."""
+    if not rows.any():
+        return {}
+    mode = log_pi_k.masked_fill(~allowed, -float("inf")).argmax(dim=1).cpu().numpy()[rows]
+    return {
+        name: float((mode == index).mean())
+        for index, name in enumerate(PRIMITIVE_NAMES)
+        if bool(allowed[index])
+    }
+
+
+def probe_aim(
+    policy: Any, observations: dict[str, th.Tensor], seed: int = 0, lifted_z: float = LIFTED_Z
+) -> dict[str, Any]:
     """The probe's numbers (see the module docstring) for a policy on a batch of observations."""
-    features, mean = _heads(policy, observations)
+    features, log_pi_k, mean = _heads(policy, observations)
     targets = _targets(mean)
     first_object = observations["state"][:, FIRST_OBJECT_POS].cpu().numpy().astype(np.float64)
     error = np.abs(targets - first_object)
@@ -125,6 +148,14 @@ def probe_aim(policy: Any, observations: dict[str, th.Tensor], seed: int = 0) ->
             minimum_q.append(policy.critic(features, actions).min(dim=0).values.cpu().numpy())
     gap = minimum_q[0] - minimum_q[1]
     result["q_gap"], result["q_gap_positive"] = float(gap.mean()), float((gap > 0).mean())
+    resting = first_object[:, 2] < lifted_z
+    result["resting_share"] = float(resting.mean())
+    result["q_gap_resting"] = float(gap[resting].mean()) if resting.any() else float("nan")
+    inside = (error <= np.asarray(GRASP_BOX)).all(axis=1)
+    result["inside_share_resting"] = float(inside[resting].mean()) if resting.any() else float("nan")
+    allowed = policy.actor.allowed_mask.reshape(-1).cpu()
+    result["choice_resting"] = _choice_shares(log_pi_k, allowed, resting)
+    result["choice_lifted"] = _choice_shares(log_pi_k, allowed, ~resting)
     return result
 
 
@@ -161,6 +192,7 @@ def probe_run(
     rows: int,
     seed: int = 0,
     states_of: Path | None = None,
+    lifted_z: float = LIFTED_Z,
 ) -> dict[str, Any]:
     """:func:`probe_aim` of a run's networks on stored states.
 
@@ -170,6 +202,7 @@ def probe_run(
     :param states_of: another run folder of the same task to take the states from (so that two
         runs are probed on the same states); observation keys the probed run does not read are
         dropped
+    :param lifted_z: world z above which the first object counts as lifted
     :raises RunError: for a damaged run, a checkpoint without replay buffer, or states that lack
         an observation the probed run reads
     """
@@ -191,7 +224,7 @@ def probe_run(
         )
     policy.set_training_mode(False)
     observations, _ = policy.obs_to_tensor({key: states[key] for key in policy.observation_space.spaces})
-    result = probe_aim(policy, observations, seed)
+    result = probe_aim(policy, observations, seed, lifted_z)
     result["checkpoint"] = states_from.name
     result["weights"] = weights_from.name
     result["preset"] = preset.name
@@ -204,6 +237,8 @@ def write_csv(path: Path, results: list[dict[str, Any]]) -> None:
     header = ["preset", "weights", "states_checkpoint", "states", "inside_share"]
     header += [f"median_error_{axis}_cm" for axis in "xyz"] + [f"moved_by_{name}_cm" for name in moved]
     header += ["waypoint_r2_x", "waypoint_r2_y", "q_gap", "q_gap_positive"]
+    header += ["resting_share", "inside_share_resting", "q_gap_resting"]
+    header += [f"choice_{where}_{name}" for where in ("resting", "lifted") for name in PRIMITIVE_NAMES]
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
@@ -216,6 +251,13 @@ def write_csv(path: Path, results: list[dict[str, Any]]) -> None:
                 + [f"{100 * result['moved'][name]:.2f}" if name in result["moved"] else "" for name in moved]
                 + [f"{value:.3f}" for value in r2]
                 + [f"{result['q_gap']:.3f}", f"{result['q_gap_positive']:.4f}"]
+                + [f"{result['resting_share']:.4f}", f"{result['inside_share_resting']:.4f}"]
+                + [f"{result['q_gap_resting']:.3f}"]
+                + [
+                    f"{result[f'choice_{where}'][name]:.4f}" if name in result[f"choice_{where}"] else ""
+                    for where in ("resting", "lifted")
+                    for name in PRIMITIVE_NAMES
+                ]
             )
 
 
@@ -233,6 +275,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--states-of", type=Path, help="take the stored states from this run folder of the same task instead"
     )
+    parser.add_argument(
+        "--lifted-z",
+        type=float,
+        default=LIFTED_Z,
+        help=f"world z above which the first object counts as lifted ({LIFTED_Z}, Stack's lift height)",
+    )
     parser.add_argument("--csv", type=Path, help="also write one row per probed checkpoint to this CSV file")
     parser.add_verbose()
     args = parser.parse_args(argv)
@@ -241,7 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for weights in args.weights or [None]:
         try:
-            result = probe_run(args.run_dir, args.checkpoint, weights, args.rows, args.seed, args.states_of)
+            result = probe_run(
+                args.run_dir, args.checkpoint, weights, args.rows, args.seed, args.states_of, args.lifted_z
+            )
         except RunError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
@@ -251,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{args.run_dir} ({result['preset']}), weights {result['weights']} on the {result['states']} "
             f"newest states of {args.states_of or args.run_dir} {result['checkpoint']}:\n"
             f"  grasp aim error, median x {x:.1f} y {y:.1f} z {z:.1f} cm; inside the grasp box: "
-            f"{result['inside_share']:.2f}"
+            f"{result['inside_share']:.2f} ({result['inside_share_resting']:.2f} where the object rests)"
         )
         for name, moved in result["moved"].items():
             print(f"  aim moved by another state's {name:<9} {100 * moved:5.1f} cm")
@@ -261,8 +311,12 @@ def main(argv: list[str] | None = None) -> int:
             )
         print(
             f"  Q(grasp, aim) − Q(atomic, mean): {result['q_gap']:+.2f} "
-            f"({result['q_gap_positive']:.0%} of the states > 0)"
+            f"({result['q_gap_positive']:.0%} of the states > 0); where the object rests "
+            f"({result['resting_share']:.0%} of the states): {result['q_gap_resting']:+.2f}"
         )
+        for where in ("resting", "lifted"):
+            shares = ", ".join(f"{name} {share:.2f}" for name, share in result[f"choice_{where}"].items())
+            print(f"  deterministic choice where the object is {where}: {shares or 'no such state'}")
     if args.csv is not None:
         write_csv(args.csv, results)
         print(f"wrote {args.csv}")

@@ -16,6 +16,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 
+from hytl_envs.primitives import PRIMITIVE_NAMES
 from hytl_sb3.cli import evaluate, explain, plot
 from hytl_sb3.cli.common import UsageError
 from hytl_sb3.cli.train import train
@@ -378,6 +379,28 @@ def test_probe_grasp_aim_tells_the_inputs_that_move_the_aim(runs, tmp_path, caps
     np.testing.assert_allclose(probe.probe_aim(policy, observations)["waypoint_r2"], 1.0, atol=1e-9)
     observations["waypoint"] = observations["waypoint"][th.randperm(200)]
     assert (probe.probe_aim(policy, observations)["waypoint_r2"] < 0.2).all()
+
+    # The deterministic choice, split by whether the first object rests: the object's z decides
+    # the split, and each half's shares are those of the mode of π_k over its states.
+    observations["state"][:100, probe.FIRST_OBJECT_POS.start + 2] = 0.82  # resting
+    observations["state"][100:, probe.FIRST_OBJECT_POS.start + 2] = 0.95  # lifted
+    split = probe.probe_aim(policy, observations, lifted_z=0.84)
+    assert split["resting_share"] == 0.5
+    allowed = [
+        name for name, ok in zip(PRIMITIVE_NAMES, policy.actor.allowed_mask.tolist(), strict=True) if ok
+    ]
+    for where in ("choice_resting", "choice_lifted"):
+        assert list(split[where]) == allowed
+        assert sum(split[where].values()) == pytest.approx(1.0)
+    with th.no_grad():
+        features = policy.extract_features(observations, policy.features_extractor)
+        mode = policy.actor.heads(features)[0].masked_fill(~policy.actor.allowed_mask, -1e9).argmax(1)
+    expected = {name: float((mode[:100] == PRIMITIVE_NAMES.index(name)).float().mean()) for name in allowed}
+    assert split["choice_resting"] == pytest.approx(expected)
+    everything_lifted = probe.probe_aim(policy, observations, lifted_z=0.0)
+    assert everything_lifted["choice_resting"] == {} and np.isnan(everything_lifted["q_gap_resting"])
+    nothing_lifted = probe.probe_aim(policy, observations, lifted_z=10.0)
+    assert nothing_lifted["inside_share_resting"] == nothing_lifted["inside_share"]
 
     copy = tmp_path / "run"
     shutil.copytree(hytl, copy)
