@@ -16,11 +16,14 @@ a primitive in), and prints, for the deterministic grasp (the squashed mean of t
 - **what the waypoint tells** (runs with waypoints): R² of a linear fit of the object's x and y
   on the waypoint, which is near 0 when the waypoint carries nothing about where the object is;
 - **the critic's preference**: ``Q(grasp, aim) − Q(atomic, its mean)``, the minimum over the
-  Q-networks, on the same states, and on those where the first object rests (its centre below
-  ``--lifted-z``, Stack's lift height by default: a state where the task needs a grasp);
-- **the deterministic choice**: the share of each primitive as the mode of ``π_k``, in the
-  states where the first object rests and in those where it is lifted (the aim's share inside
-  the box is given for the resting states too).
+  Q-networks, on the same states;
+- **the same per group of states, with the deterministic choice**: the states are split into
+  the first call of an episode (where the run has the time left in its state, ``time_feature``:
+  its value 1), and of the later ones those where the first object rests (its centre below
+  ``--lifted-z``, Stack's lift height by default: a state where the task needs a grasp, the
+  first having missed or not been tried) and those where it is lifted. For each group: its
+  share of the states, the aim's share inside the box, the Q gap, and each primitive's share as
+  the mode of ``π_k``.
 
 ``--weights`` reads the networks from another checkpoint of the run (one whose replay buffer was
 dropped, an older milestone) and probes them on the states of ``--checkpoint``; ``--states-of``
@@ -93,11 +96,23 @@ def _swapped(observations: dict[str, th.Tensor], key: str, columns: slice | None
     return {**observations, key: value}
 
 
-def _choice_shares(log_pi_k: th.Tensor, allowed: th.Tensor, rows: np.ndarray) -> dict[str, float]:
-    """The share of each allowed primitive as the mode of ``π_k`` over ``rows`` (empty: none)."""
-    if not rows.any():
+#: The groups of states the probe reports on their own (:func:`state_groups`).
+GROUPS = ("first", "resting", "lifted")
+
+
+def state_groups(state: np.ndarray, lifted_z: float, time_feature: bool) -> dict[str, np.ndarray]:
+    """Row masks of :data:`GROUPS`: the first call of an episode (the time left, the last column
+    of ``state`` with ``time_feature``, is 1; no row without it), then the other rows by whether
+    the first object's centre is below ``lifted_z`` (resting) or not (lifted)."""
+    first = state[:, -1] == 1.0 if time_feature else np.zeros(len(state), dtype=bool)
+    resting = state[:, FIRST_OBJECT_POS][:, 2] < lifted_z
+    return {"first": first, "resting": ~first & resting, "lifted": ~first & ~resting}
+
+
+def _choice_shares(mode: np.ndarray, allowed: th.Tensor) -> dict[str, float]:
+    """The share of each allowed primitive among ``mode`` (empty: no share)."""
+    if not len(mode):
         return {}
-    mode = log_pi_k.masked_fill(~allowed, -float("inf")).argmax(dim=1).cpu().numpy()[rows]
     return {
         name: float((mode == index).mean())
         for index, name in enumerate(PRIMITIVE_NAMES)
@@ -106,7 +121,11 @@ def _choice_shares(log_pi_k: th.Tensor, allowed: th.Tensor, rows: np.ndarray) ->
 
 
 def probe_aim(
-    policy: Any, observations: dict[str, th.Tensor], seed: int = 0, lifted_z: float = LIFTED_Z
+    policy: Any,
+    observations: dict[str, th.Tensor],
+    seed: int = 0,
+    lifted_z: float = LIFTED_Z,
+    time_feature: bool = False,
 ) -> dict[str, Any]:
     """The probe's numbers (see the module docstring) for a policy on a batch of observations."""
     features, log_pi_k, mean = _heads(policy, observations)
@@ -148,14 +167,19 @@ def probe_aim(
             minimum_q.append(policy.critic(features, actions).min(dim=0).values.cpu().numpy())
     gap = minimum_q[0] - minimum_q[1]
     result["q_gap"], result["q_gap_positive"] = float(gap.mean()), float((gap > 0).mean())
-    resting = first_object[:, 2] < lifted_z
-    result["resting_share"] = float(resting.mean())
-    result["q_gap_resting"] = float(gap[resting].mean()) if resting.any() else float("nan")
     inside = (error <= np.asarray(GRASP_BOX)).all(axis=1)
-    result["inside_share_resting"] = float(inside[resting].mean()) if resting.any() else float("nan")
     allowed = policy.actor.allowed_mask.reshape(-1).cpu()
-    result["choice_resting"] = _choice_shares(log_pi_k, allowed, resting)
-    result["choice_lifted"] = _choice_shares(log_pi_k, allowed, ~resting)
+    mode = log_pi_k.masked_fill(~allowed, -float("inf")).argmax(dim=1).cpu().numpy()
+    state = observations["state"].cpu().numpy().astype(np.float64)
+    result["groups"] = {
+        name: {
+            "share": float(rows.mean()),
+            "inside_share": float(inside[rows].mean()) if rows.any() else float("nan"),
+            "q_gap": float(gap[rows].mean()) if rows.any() else float("nan"),
+            "choice": _choice_shares(mode[rows], allowed),
+        }
+        for name, rows in state_groups(state, lifted_z, time_feature).items()
+    }
     return result
 
 
@@ -224,11 +248,28 @@ def probe_run(
         )
     policy.set_training_mode(False)
     observations, _ = policy.obs_to_tensor({key: states[key] for key in policy.observation_space.spaces})
-    result = probe_aim(policy, observations, seed, lifted_z)
+    time_feature = bool(dict(options.env_kwargs).get("time_feature", False))
+    result = probe_aim(policy, observations, seed, lifted_z, time_feature)
     result["checkpoint"] = states_from.name
     result["weights"] = weights_from.name
     result["preset"] = preset.name
     return result
+
+
+#: How the console names each group of states.
+GROUP_TITLES = {
+    "first": "first call",
+    "resting": "later, the object resting",
+    "lifted": "later, the object lifted",
+}
+
+
+def _group_cells(numbers: dict[str, Any]) -> list[str]:
+    """One group's CSV cells: its share, aim share inside the box, Q gap and choice shares."""
+    cells = [f"{numbers['share']:.4f}", f"{numbers['inside_share']:.4f}", f"{numbers['q_gap']:.3f}"]
+    return cells + [
+        f"{numbers['choice'][name]:.4f}" if name in numbers["choice"] else "" for name in PRIMITIVE_NAMES
+    ]
 
 
 def write_csv(path: Path, results: list[dict[str, Any]]) -> None:
@@ -237,8 +278,9 @@ def write_csv(path: Path, results: list[dict[str, Any]]) -> None:
     header = ["preset", "weights", "states_checkpoint", "states", "inside_share"]
     header += [f"median_error_{axis}_cm" for axis in "xyz"] + [f"moved_by_{name}_cm" for name in moved]
     header += ["waypoint_r2_x", "waypoint_r2_y", "q_gap", "q_gap_positive"]
-    header += ["resting_share", "inside_share_resting", "q_gap_resting"]
-    header += [f"choice_{where}_{name}" for where in ("resting", "lifted") for name in PRIMITIVE_NAMES]
+    for group in GROUPS:
+        header += [f"{group}_share", f"{group}_inside_share", f"{group}_q_gap"]
+        header += [f"{group}_choice_{name}" for name in PRIMITIVE_NAMES]
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)
@@ -251,13 +293,7 @@ def write_csv(path: Path, results: list[dict[str, Any]]) -> None:
                 + [f"{100 * result['moved'][name]:.2f}" if name in result["moved"] else "" for name in moved]
                 + [f"{value:.3f}" for value in r2]
                 + [f"{result['q_gap']:.3f}", f"{result['q_gap_positive']:.4f}"]
-                + [f"{result['resting_share']:.4f}", f"{result['inside_share_resting']:.4f}"]
-                + [f"{result['q_gap_resting']:.3f}"]
-                + [
-                    f"{result[f'choice_{where}'][name]:.4f}" if name in result[f"choice_{where}"] else ""
-                    for where in ("resting", "lifted")
-                    for name in PRIMITIVE_NAMES
-                ]
+                + [cell for group in GROUPS for cell in _group_cells(result["groups"][group])]
             )
 
 
@@ -301,7 +337,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{args.run_dir} ({result['preset']}), weights {result['weights']} on the {result['states']} "
             f"newest states of {args.states_of or args.run_dir} {result['checkpoint']}:\n"
             f"  grasp aim error, median x {x:.1f} y {y:.1f} z {z:.1f} cm; inside the grasp box: "
-            f"{result['inside_share']:.2f} ({result['inside_share_resting']:.2f} where the object rests)"
+            f"{result['inside_share']:.2f}"
         )
         for name, moved in result["moved"].items():
             print(f"  aim moved by another state's {name:<9} {100 * moved:5.1f} cm")
@@ -311,12 +347,17 @@ def main(argv: list[str] | None = None) -> int:
             )
         print(
             f"  Q(grasp, aim) − Q(atomic, mean): {result['q_gap']:+.2f} "
-            f"({result['q_gap_positive']:.0%} of the states > 0); where the object rests "
-            f"({result['resting_share']:.0%} of the states): {result['q_gap_resting']:+.2f}"
+            f"({result['q_gap_positive']:.0%} of the states > 0)"
         )
-        for where in ("resting", "lifted"):
-            shares = ", ".join(f"{name} {share:.2f}" for name, share in result[f"choice_{where}"].items())
-            print(f"  deterministic choice where the object is {where}: {shares or 'no such state'}")
+        for group in GROUPS:
+            numbers = result["groups"][group]
+            if not numbers["choice"]:
+                continue
+            shares = ", ".join(f"{name} {share:.2f}" for name, share in numbers["choice"].items())
+            print(
+                f"  {GROUP_TITLES[group]} ({numbers['share']:.0%} of the states): aim inside the box "
+                f"{numbers['inside_share']:.2f}, Q gap {numbers['q_gap']:+.2f}, deterministic choice {shares}"
+            )
     if args.csv is not None:
         write_csv(args.csv, results)
         print(f"wrote {args.csv}")

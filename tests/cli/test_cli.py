@@ -380,27 +380,29 @@ def test_probe_grasp_aim_tells_the_inputs_that_move_the_aim(runs, tmp_path, caps
     observations["waypoint"] = observations["waypoint"][th.randperm(200)]
     assert (probe.probe_aim(policy, observations)["waypoint_r2"] < 0.2).all()
 
-    # The deterministic choice, split by whether the first object rests: the object's z decides
-    # the split, and each half's shares are those of the mode of π_k over its states.
+    # The groups of states: the first call (time left 1, with a time feature), then the others by
+    # whether the first object rests; each group's choice shares are those of the mode of π_k.
     observations["state"][:100, probe.FIRST_OBJECT_POS.start + 2] = 0.82  # resting
     observations["state"][100:, probe.FIRST_OBJECT_POS.start + 2] = 0.95  # lifted
-    split = probe.probe_aim(policy, observations, lifted_z=0.84)
-    assert split["resting_share"] == 0.5
+    observations["state"][:, -1] = 0.5
+    observations["state"][:20, -1] = 1.0  # the first call of an episode, the object resting
+    groups = probe.probe_aim(policy, observations, lifted_z=0.84, time_feature=True)["groups"]
+    assert [groups[name]["share"] for name in probe.GROUPS] == [0.1, 0.4, 0.5]
+    without_time = probe.probe_aim(policy, observations, lifted_z=0.84)["groups"]
+    assert [without_time[name]["share"] for name in probe.GROUPS] == [0.0, 0.5, 0.5]
+    assert without_time["first"]["choice"] == {} and np.isnan(without_time["first"]["q_gap"])
     allowed = [
         name for name, ok in zip(PRIMITIVE_NAMES, policy.actor.allowed_mask.tolist(), strict=True) if ok
     ]
-    for where in ("choice_resting", "choice_lifted"):
-        assert list(split[where]) == allowed
-        assert sum(split[where].values()) == pytest.approx(1.0)
     with th.no_grad():
         features = policy.extract_features(observations, policy.features_extractor)
         mode = policy.actor.heads(features)[0].masked_fill(~policy.actor.allowed_mask, -1e9).argmax(1)
-    expected = {name: float((mode[:100] == PRIMITIVE_NAMES.index(name)).float().mean()) for name in allowed}
-    assert split["choice_resting"] == pytest.approx(expected)
-    everything_lifted = probe.probe_aim(policy, observations, lifted_z=0.0)
-    assert everything_lifted["choice_resting"] == {} and np.isnan(everything_lifted["q_gap_resting"])
+    for name, rows in (("first", slice(0, 20)), ("resting", slice(20, 100)), ("lifted", slice(100, 200))):
+        assert list(groups[name]["choice"]) == allowed
+        expected = {k: float((mode[rows] == PRIMITIVE_NAMES.index(k)).float().mean()) for k in allowed}
+        assert groups[name]["choice"] == pytest.approx(expected)
     nothing_lifted = probe.probe_aim(policy, observations, lifted_z=10.0)
-    assert nothing_lifted["inside_share_resting"] == nothing_lifted["inside_share"]
+    assert nothing_lifted["groups"]["resting"]["inside_share"] == nothing_lifted["inside_share"]
 
     copy = tmp_path / "run"
     shutil.copytree(hytl, copy)
