@@ -132,10 +132,11 @@ def probe_aim(
     targets = _targets(mean)
     first_object = observations["state"][:, FIRST_OBJECT_POS].cpu().numpy().astype(np.float64)
     error = np.abs(targets - first_object)
+    inside = (error <= np.asarray(GRASP_BOX)).all(axis=1)
     result: dict[str, Any] = {
         "states": len(targets),
         "median_error": np.median(error, axis=0),
-        "inside_share": float((error <= np.asarray(GRASP_BOX)).all(axis=1).mean()),
+        "inside_share": float(inside.mean()),
     }
     order = th.as_tensor(np.random.default_rng(seed).permutation(len(targets)))
     inputs: dict[str, tuple[str, slice | None]] = {
@@ -167,7 +168,6 @@ def probe_aim(
             minimum_q.append(policy.critic(features, actions).min(dim=0).values.cpu().numpy())
     gap = minimum_q[0] - minimum_q[1]
     result["q_gap"], result["q_gap_positive"] = float(gap.mean()), float((gap > 0).mean())
-    inside = (error <= np.asarray(GRASP_BOX)).all(axis=1)
     allowed = policy.actor.allowed_mask.reshape(-1).cpu()
     mode = log_pi_k.masked_fill(~allowed, -float("inf")).argmax(dim=1).cpu().numpy()
     state = observations["state"].cpu().numpy().astype(np.float64)
