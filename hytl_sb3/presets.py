@@ -241,9 +241,9 @@ _CPU_SCALE: dict[str, Any] = {
 #:   kept out of the critic target (holding the near-uniform choice takes α_k ≈ 15, whose entropy
 #:   bonus would inflate Q to ~700 and leave it deflating long after the switch), LayerNorm in
 #:   the critics, the networks' learning rate cut to 1e-4 once the entropy targets switch, and
-#:   a discrete entropy target of 0.25 ln K after the switch on every task (MAPLE: 0.5 ln K,
-#:   0.375 ln K on Peg Insertion), so that the training episodes' primitive choice is close to
-#:   the one the deterministic policy makes; and in the presets that plan waypoints, the waypoint
+#:   a discrete entropy target of 0.25 ln K after the switch (MAPLE: 0.5 ln K, 0.375 ln K on
+#:   Peg Insertion; Stack keeps MAPLE's, :data:`PROFILE_TASK_FIELDS`), so that the training
+#:   episodes' primitive choice is close to the one the deterministic policy makes; and in the presets that plan waypoints, the waypoint
 #:   kept out of the parameter policy ``π_p`` (``waypoint_in_parameters=False``; ``π_k`` and
 #:   the critics still read it): measured on Lift (4 of 5 seeds meet the main job's target,
 #:   against 0 of 3 with the waypoint in ``π_p``) and on Stack (ahead of ``maple`` from 200k on
@@ -281,9 +281,18 @@ WAYPOINT_PROFILE_FIELDS = frozenset({"waypoint_in_parameters"})
 #: exploration of ``grasp`` before it has learned to aim; and the critic's target ends at the
 #: time limit (``bootstrap_time_limits=False``, with the time left in the state:
 #: :func:`required_env_kwargs`), where bootstrapping through it let Q climb 200-250 above the
-#: returns that followed (docs/learning/stack.md). Lift keeps what was measured on it.
+#: returns that followed (docs/learning/stack.md); and after the switch the discrete target is
+#: MAPLE's 0.5 ln K, not the profile's 0.25 ln K, which on Stack stopped the exploration of the
+#: primitive choice (a missed grasp never tried again): with it both seeds stack in half of
+#: their evaluation episodes within 450k low-level steps. Lift keeps what was measured on it.
 PROFILE_TASK_FIELDS: dict[str, dict[str, dict[str, Any]]] = {
-    "cpu": {"HyTL-Stack-v0": {"entropy_switch_steps": 30_000, "bootstrap_time_limits": False}},
+    "cpu": {
+        "HyTL-Stack-v0": {
+            "entropy_switch_steps": 30_000,
+            "bootstrap_time_limits": False,
+            "discrete_entropy_scales": (0.97, 0.5),
+        }
+    },
 }
 
 

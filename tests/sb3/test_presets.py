@@ -199,6 +199,7 @@ def test_make_model_applies_the_profiles_task_fields_and_makes_the_env_they_need
     # Given the id, make_model makes the env with the time feature the profile's target needs.
     by_id = make_model("maple", "HyTL-Stack-v0", profile="cpu", seed=0, **TINY)
     assert by_id.entropy_switch_steps == 30_000 and by_id.bootstrap_time_limits is False
+    assert by_id.discrete_entropy_scales == (0.97, 0.5)  # MAPLE's target after the switch
     assert by_id.env.get_attr("time_feature") == [True]
     # Given an env, the task's fields apply too; one without the time feature is refused.
     with pytest.raises(ValueError, match="time_feature=True"):
@@ -207,3 +208,4 @@ def test_make_model_applies_the_profiles_task_fields_and_makes_the_env_they_need
     assert shown.entropy_switch_steps == 30_000 and shown.bootstrap_time_limits is False
     lift = make_model("maple", _lift_env(), profile="cpu", seed=0, **TINY)
     assert lift.entropy_switch_steps == 8_000 and lift.bootstrap_time_limits is True
+    assert lift.discrete_entropy_scales == (0.97, 0.25)
