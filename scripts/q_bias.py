@@ -170,6 +170,7 @@ def append_csv(path: Path, run_dir: Path, result: dict[str, Any], primitive_name
         part = result["by_primitive"].get(name)
         row += [""] * 3 if part is None else [part["share"], part["q"], part["return_with_tail"]]
     new = not path.is_file() or path.stat().st_size == 0
+    path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("a", newline="") as handle:
         writer = csv.writer(handle)
         if new:

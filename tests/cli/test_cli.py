@@ -323,7 +323,7 @@ def test_q_bias_compares_the_critic_with_the_return_that_followed(runs, tmp_path
     assert sum(part["share"] for part in parts.values()) == pytest.approx(1.0)
     assert sum(part["share"] * part["q"] for part in parts.values()) == pytest.approx(result["q"], rel=1e-5)
     assert result["bootstrap_time_limits"] is True  # SB3's default: the tail applies
-    table = tmp_path / "q_bias.csv"
+    table = tmp_path / "tables" / "q_bias.csv"  # its folder is made
     for _ in range(2):  # appended: one header, then a row per call
         assert q_bias.main([str(run), "--transitions", "5", "--csv", str(table)]) == 0
     rows = list(csv.DictReader(table.open()))
