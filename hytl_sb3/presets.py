@@ -243,12 +243,13 @@ _CPU_SCALE: dict[str, Any] = {
 #:   the critics, the networks' learning rate cut to 1e-4 once the entropy targets switch, and
 #:   a discrete entropy target of 0.25 ln K after the switch (MAPLE: 0.5 ln K, 0.375 ln K on
 #:   Peg Insertion; Stack keeps MAPLE's, :data:`PROFILE_TASK_FIELDS`), so that the training
-#:   episodes' primitive choice is close to the one the deterministic policy makes; and in the presets that plan waypoints, the waypoint
-#:   kept out of the parameter policy ``π_p`` (``waypoint_in_parameters=False``; ``π_k`` and
-#:   the critics still read it): measured on Lift (4 of 5 seeds meet the main job's target,
-#:   against 0 of 3 with the waypoint in ``π_p``) and on Stack (ahead of ``maple`` from 200k on
-#:   both seeds), because a waypoint sampled before the episode says nothing about where the
-#:   cube is and ``π_p`` learned to aim at it (docs/learning/stack.md).
+#:   episodes' primitive choice is close to the one the deterministic policy makes; and in the
+#:   presets that plan waypoints, the waypoint kept out of the parameter policy ``π_p``
+#:   (``waypoint_in_parameters=False``; ``π_k`` and the critics still read it): measured on
+#:   Lift (4 of 5 seeds meet the main job's target, against 0 of 3 with the waypoint in
+#:   ``π_p``) and on Stack (ahead of ``maple`` from 200k on both seeds), because a waypoint
+#:   sampled before the episode says nothing about where the cube is and ``π_p`` learned to
+#:   aim at it (docs/learning/stack.md).
 #:
 #: Every profile uses the paper's waypoint guidance, ``"none"`` (HybridSAC's default; ``"cpu"``
 #: says so explicitly): the waypoint is an input of the policy and the critic and nothing is
@@ -283,8 +284,8 @@ WAYPOINT_PROFILE_FIELDS = frozenset({"waypoint_in_parameters"})
 #: :func:`required_env_kwargs`), where bootstrapping through it let Q climb 200-250 above the
 #: returns that followed (docs/learning/stack.md); and after the switch the discrete target is
 #: MAPLE's 0.5 ln K, not the profile's 0.25 ln K, which on Stack stopped the exploration of the
-#: primitive choice (a missed grasp never tried again): with it both seeds stack in half of
-#: their evaluation episodes within 450k low-level steps. Lift keeps what was measured on it.
+#: primitive choice (a missed grasp never tried again): with it a run of each seed stacks in half
+#: of its evaluation episodes within 450k low-level steps. Lift keeps what was measured on it.
 PROFILE_TASK_FIELDS: dict[str, dict[str, dict[str, Any]]] = {
     "cpu": {
         "HyTL-Stack-v0": {
