@@ -281,6 +281,7 @@ def write_csv(path: Path, results: list[dict[str, Any]]) -> None:
     for group in GROUPS:
         header += [f"{group}_share", f"{group}_inside_share", f"{group}_q_gap"]
         header += [f"{group}_choice_{name}" for name in PRIMITIVE_NAMES]
+    path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(header)

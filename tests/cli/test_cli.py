@@ -410,7 +410,7 @@ def test_probe_grasp_aim_tells_the_inputs_that_move_the_aim(runs, tmp_path, caps
     assert probe.main([str(copy), "--checkpoint", early]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "replay_buffer.npz" in err and err.count("\n") == 1
-    table = tmp_path / "aim.csv"
+    table = tmp_path / "tables" / "aim.csv"  # its folder is made
     series = ["--weights", early, newest["weights"], "--csv", str(table)]
     assert probe.main([str(hytl), "--rows", "10", *series]) == 0
     out = capsys.readouterr().out
